@@ -121,6 +121,9 @@ class ActorCritic(nn.Module):
         x = self.inputs(traj.feat, traj.cond)
         # One critic pass serves both the (detached) values of the return and the critic loss.
         critic_logits = self.critic(x)  # (N, H + 1, bins)
+        # The states the actor acts in, copied once: an MLP over the strided view x[:, :-1] is ~30%
+        # slower than over a contiguous tensor (docs/learning.md), and two networks read it.
+        x_act = x[:, :-1].contiguous()  # (N, H, D)
         with torch.no_grad():
             value = TwoHot(critic_logits.detach(), self.bins).mean  # (N, H + 1)
             ret = self.returns(traj, value)
@@ -128,10 +131,10 @@ class ActorCritic(nn.Module):
             weight = torch.cumprod(torch.cat([traj.cont[:, :1], discount[:, :-1]], 1), 1)
             self.normalizer.update(ret)
             adv = (ret - value[:, :-1]) / self.normalizer.scale()
-            slow_value = self.critic_dist(x[:, :-1], slow=True).mean
+            slow_value = self.critic_dist(x_act, slow=True).mean
             eta = cfg.entropy if traj.entropy_scale is None else cfg.entropy * traj.entropy_scale[:, None]
 
-        policy = self.actor_dist(x[:, :-1])
+        policy = self.actor_dist(x_act)
         entropy = policy.entropy()
         actor_term = policy.log_prob(traj.action) * adv + eta * entropy
         actor_loss = -(self.actor_mask(traj) * weight * actor_term).mean()
