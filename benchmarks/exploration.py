@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 from typing import Any, Callable
 
@@ -147,12 +148,13 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--holds", type=int, nargs="*", default=[4, 16], help="hold lengths of the held-random policies")
     p.add_argument("--checkpoints", nargs="*", default=[], help="run logdirs whose actor to measure")
     p.add_argument("--checkpoint-episodes", type=int, default=5, help="episodes per checkpoint policy")
+    p.add_argument("--max-episode-steps", type=int, default=None, help="override the task's time limit (quick checks)")
     p.add_argument("--out", default=str(RESULTS / "exploration"))
     args = p.parse_args(argv)
     torch.set_num_threads(1)
     task = args.task if args.task.startswith("cpp_mujoco/") else f"cpp_mujoco/{args.task}"
     predictor = AffordancePredictor.load()
-    env = gym.make(task)
+    env = gym.make(task, **({} if args.max_episode_steps is None else {"max_episode_steps": args.max_episode_steps}))
     summary, oracle_rows = [], []
     for name, make in policy_factories(args.checkpoints, args.holds).items():
         n = args.episodes if name.startswith(("oracle", "random")) else args.checkpoint_episodes
@@ -162,7 +164,7 @@ def main(argv: list[str] | None = None) -> None:
         print(json.dumps(summary[-1]), flush=True)
     env.close()
     profile = score_by_distance(oracle_rows)
-    command = "MUJOCO_GL=egl python benchmarks/exploration.py " + " ".join(argv if argv is not None else __import__("sys").argv[1:])
+    command = "MUJOCO_GL=egl python benchmarks/exploration.py " + " ".join(sys.argv[1:] if argv is None else argv)
     out = Path(args.out)
     out.with_suffix(".json").write_text(json.dumps({"task": task, "command": command, "signal": SIGNAL,
                                                     "policies": summary, "score_by_distance": profile}, indent=2))
