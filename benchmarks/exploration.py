@@ -131,6 +131,8 @@ def markdown(task: str, summary: list[dict], profile: list[dict], command: str) 
     md += [f"| {s['policy']} | {s['episodes']} | {s['success_rate']:.0f} | {s['closest_m_median']:.1f} | "
            f"{s['farthest_from_spawn_m_median']:.1f} | {s['episodes_with_signal']:.0f} | "
            f"{100 * s['signal_frac']:.1f} | {s['intrinsic_sum']:.4f} |" for s in summary]
+    if not profile:
+        return "\n".join(md) + "\n"
     md += ["", "U-Net affordance score by distance to the nearest target, over the oracle's steps:", "",
            "| distance (m) | steps | mean score | steps with a signal (%) |", "|---|---|---|---|"]
     for b in profile:
@@ -144,7 +146,7 @@ def markdown(task: str, summary: list[dict], profile: list[dict], command: str) 
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--task", default="HarvestLog-v0")
-    p.add_argument("--episodes", type=int, default=20, help="episodes per scripted or random policy")
+    p.add_argument("--episodes", type=int, default=20, help="episodes per scripted or random policy (0: skip them)")
     p.add_argument("--holds", type=int, nargs="*", default=[4, 16], help="hold lengths of the held-random policies")
     p.add_argument("--checkpoints", nargs="*", default=[], help="run logdirs whose actor to measure")
     p.add_argument("--checkpoint-episodes", type=int, default=5, help="episodes per checkpoint policy")
@@ -158,12 +160,14 @@ def main(argv: list[str] | None = None) -> None:
     summary, oracle_rows = [], []
     for name, make in policy_factories(args.checkpoints, args.holds).items():
         n = args.episodes if name.startswith(("oracle", "random")) else args.checkpoint_episodes
+        if n == 0:
+            continue
         rows = [episode(env, make(env, FIRST_SEED + k), predictor, task, FIRST_SEED + k) for k in range(n)]
         oracle_rows = rows if name == "oracle" else oracle_rows
         summary.append(summarise(name, rows))
         print(json.dumps(summary[-1]), flush=True)
     env.close()
-    profile = score_by_distance(oracle_rows)
+    profile = score_by_distance(oracle_rows) if oracle_rows else []
     command = "MUJOCO_GL=egl python benchmarks/exploration.py " + " ".join(sys.argv[1:] if argv is None else argv)
     out = Path(args.out)
     out.with_suffix(".json").write_text(json.dumps({"task": task, "command": command, "signal": SIGNAL,
