@@ -32,6 +32,7 @@ import cpp_mujoco  # noqa: F401  (registers the tasks)
 from cpp_mujoco.affordance.predictor import AffordancePredictor
 from cpp_mujoco.affordance.score import IntrinsicReward, affordance_score
 from cpp_mujoco.envs.oracles import POLICIES
+from cpp_mujoco.training.config import canonical_task
 
 RESULTS = Path(__file__).resolve().parent / "results"
 SIGNAL = 0.05                                  # a score above this counts as "a target is in view"
@@ -55,23 +56,24 @@ class HoldRandom:
         return self.action
 
 
-def policy_factories(checkpoints: list[str], holds: list[int]) -> dict[str, Callable[[gym.Env, int], Policy]]:
-    out: dict[str, Callable[[gym.Env, int], Policy]] = {
-        "oracle": lambda env, seed: POLICIES["oracle"](env, seed=seed),
-        "random": lambda env, seed: POLICIES["random"](env, seed=seed)}
-    for k in holds:
-        out[f"random (hold {k})"] = lambda env, seed, k=k: HoldRandom(k, seed)
-    for path in checkpoints:
-        from cpp_mujoco.evaluation.evaluate import load_run_agent
-        from cpp_mujoco.viewer.live import CheckpointPolicy
+def policies(checkpoints: list[str], holds: list[int], episodes: int, checkpoint_episodes: int
+             ) -> list[tuple[str, Callable[[gym.Env, int], Policy], int]]:
+    """(name, factory(env, seed) -> policy, episodes) for every policy to measure."""
+    from cpp_mujoco.evaluation.evaluate import load_run_agent
+    from cpp_mujoco.viewer.live import CheckpointPolicy
 
+    out: list[tuple[str, Callable[[gym.Env, int], Policy], int]] = [
+        ("oracle", lambda env, seed: POLICIES["oracle"](env, seed=seed), episodes),
+        ("random", lambda env, seed: POLICIES["random"](env, seed=seed), episodes)]
+    out += [(f"random (hold {k})", lambda env, seed, k=k: HoldRandom(k, seed), episodes) for k in holds]
+    for path in checkpoints:
         _, built, _, manifest = load_run_agent(path)
         policy = CheckpointPolicy(built, reconstruct=False)
 
         def make(env, seed, policy=policy):
             policy.reset()
             return policy
-        out[f"{Path(path).name}@{manifest.get('step', '?')}"] = make
+        out.append((f"{Path(path).name}@{manifest.get('step', '?')}", make, checkpoint_episodes))
     return out
 
 
@@ -154,12 +156,13 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--out", default=str(RESULTS / "exploration"))
     args = p.parse_args(argv)
     torch.set_num_threads(1)
-    task = args.task if args.task.startswith("cpp_mujoco/") else f"cpp_mujoco/{args.task}"
+    task = canonical_task(args.task)   # validates; lists the valid ids
+    if not task.startswith("cpp_mujoco/"):
+        p.error(f"{task}: the probe needs a cpp_mujoco task (it reads target distances and the forager's position)")
     predictor = AffordancePredictor.load()
     env = gym.make(task, **({} if args.max_episode_steps is None else {"max_episode_steps": args.max_episode_steps}))
     summary, oracle_rows = [], []
-    for name, make in policy_factories(args.checkpoints, args.holds).items():
-        n = args.episodes if name.startswith(("oracle", "random")) else args.checkpoint_episodes
+    for name, make, n in policies(args.checkpoints, args.holds, args.episodes, args.checkpoint_episodes):
         if n == 0:
             continue
         rows = [episode(env, make(env, FIRST_SEED + k), predictor, task, FIRST_SEED + k) for k in range(n)]

@@ -121,8 +121,8 @@ class ActorCritic(nn.Module):
         x = self.inputs(traj.feat, traj.cond)
         # One critic pass serves both the (detached) values of the return and the critic loss.
         critic_logits = self.critic(x)  # (N, H + 1, bins)
-        # The states the actor acts in, copied once: an MLP over the strided view x[:, :-1] is ~30%
-        # slower than over a contiguous tensor (docs/learning.md), and two networks read it.
+        # The states the actor acts in, copied once for the two networks that read them (an MLP pass
+        # over the strided view x[:, :-1] was ~30% slower in a micro-benchmark; docs/learning.md).
         x_act = x[:, :-1].contiguous()  # (N, H, D)
         with torch.no_grad():
             value = TwoHot(critic_logits.detach(), self.bins).mean  # (N, H + 1)
