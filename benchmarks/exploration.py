@@ -29,7 +29,7 @@ import numpy as np
 import torch
 
 import cpp_mujoco  # noqa: F401  (registers the tasks)
-from cpp_mujoco.affordance.predictor import AffordancePredictor
+from cpp_mujoco.affordance.predictor import STYLE_WEIGHTS, AffordancePredictor, check_style
 from cpp_mujoco.affordance.score import IntrinsicReward, affordance_score
 from cpp_mujoco.envs.oracles import POLICIES
 from cpp_mujoco.training.config import canonical_task
@@ -153,13 +153,16 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--checkpoints", nargs="*", default=[], help="run logdirs whose actor to measure")
     p.add_argument("--checkpoint-episodes", type=int, default=5, help="episodes per checkpoint policy")
     p.add_argument("--max-episode-steps", type=int, default=None, help="override the task's time limit (quick checks)")
+    p.add_argument("--affordance-labels", default="reach", choices=sorted(STYLE_WEIGHTS),
+                   help="which shipped affordance nets score the frames (training's affordance_labels)")
     p.add_argument("--out", default=str(RESULTS / "exploration"))
     args = p.parse_args(argv)
     torch.set_num_threads(1)
     task = canonical_task(args.task)   # validates; lists the valid ids
     if not task.startswith("cpp_mujoco/"):
         p.error(f"{task}: the probe needs a cpp_mujoco task (it reads target distances and the forager's position)")
-    predictor = AffordancePredictor.load()
+    check_style(args.affordance_labels, task)
+    predictor = AffordancePredictor.load(labels=args.affordance_labels)
     env = gym.make(task, **({} if args.max_episode_steps is None else {"max_episode_steps": args.max_episode_steps}))
     summary, oracle_rows = [], []
     for name, make, n in policies(args.checkpoints, args.holds, args.episodes, args.checkpoint_episodes):

@@ -13,6 +13,7 @@ import json
 from pathlib import Path
 
 from cpp_mujoco.affordance import TASKS
+from cpp_mujoco.affordance.labels import LABEL_STYLES
 
 
 def _tasks(arg: str) -> list[str]:
@@ -28,7 +29,8 @@ def _collect(args) -> None:
         data = dataset.collect(short, args.episodes, seed=args.seed, seed_base=args.seed_base,
                                oracle_fraction=args.oracle_fraction, stride=args.stride,
                                visible_stride=args.visible_stride, max_episode_steps=steps,
-                               max_frames=args.max_frames, verbose=args.verbose)
+                               max_frames=args.max_frames, label_style=args.label_style,
+                               verbose=args.verbose)
         path = dataset.save(data, f"{args.out}_{short}.npz")
         print(dataset.summary(data), "->", path, flush=True)
 
@@ -96,6 +98,8 @@ def register(subparsers) -> None:
     c.add_argument("--visible-stride", type=int, default=3, help="... every N steps while a target is visible")
     c.add_argument("--max-episode-steps", type=int, default=None, help="default 300 (600 for MineIronOre)")
     c.add_argument("--max-frames", type=int, default=3500, help="per task")
+    c.add_argument("--label-style", default="reach", choices=sorted(LABEL_STYLES),
+                   help="reach: per-pixel closeness (shipped unet.pt); zoom: virtual zoom-in windows")
     c.add_argument("--out", default="/tmp/affordance_data/train", help="path prefix; writes PREFIX_<task>.npz")
     c.add_argument("--verbose", action="store_true")
     c.set_defaults(fn=_collect)

@@ -35,18 +35,22 @@ from cpp_mujoco.affordance import TASKS, task_index
 def collect(task: str, episodes: int = 40, *, seed: int = 0, seed_base: int | None = None,
             oracle_fraction: float = 0.7, oracle_epsilons: tuple[float, ...] = (0.1, 0.25, 0.4),
             stride: int = 4, visible_stride: int = 1, max_episode_steps: int = 400,
-            max_frames: int | None = None, verbose: bool = False) -> dict[str, np.ndarray]:
+            max_frames: int | None = None, label_style: str = "reach",
+            verbose: bool = False) -> dict[str, np.ndarray]:
     """Roll out ``episodes`` episodes of ``task`` and return the dataset arrays (module docstring).
 
     ``seed_base`` defaults to ``1000 * seed``: env seeds ``seed_base .. seed_base + episodes - 1``.
     Held-out evaluation uses a disjoint ``seed_base``. ``max_episode_steps`` caps each episode
     (below the task's own limit) so the budget spreads over more worlds. ``max_frames`` stops early.
+    ``label_style``: a name in :data:`cpp_mujoco.affordance.labels.LABEL_STYLES`.
     """
     import gymnasium as gym
 
     import cpp_mujoco  # noqa: F401  (registers the envs)
+    from cpp_mujoco.affordance.labels import label_style as style_named
     from cpp_mujoco.envs.oracles import POLICIES
 
+    style = style_named(label_style)
     short = TASKS[task_index(task)]
     tid = TASKS.index(short)
     seed_base = 1000 * seed if seed_base is None else seed_base
@@ -65,7 +69,7 @@ def collect(task: str, episodes: int = 40, *, seed: int = 0, seed_base: int | No
             visible = bool(info.get("target_visible", False))
             if t % stride == 0 or (visible and t % visible_stride == 0):
                 cols["frames"].append(obs["rgb"])
-                cols["labels"].append(env.unwrapped.affordance_label().astype(np.float16))
+                cols["labels"].append(env.unwrapped.affordance_label(style).astype(np.float16))
                 cols["visible"].append(visible)
                 cols["episode"].append(ep)
                 cols["step"].append(t)
@@ -101,7 +105,7 @@ def collect(task: str, episodes: int = 40, *, seed: int = 0, seed_base: int | No
         "task": short, "episodes": episodes, "seed": seed, "seed_base": seed_base,
         "oracle_fraction": oracle_fraction, "oracle_epsilons": list(oracle_epsilons),
         "stride": stride, "visible_stride": visible_stride, "max_episode_steps": max_episode_steps,
-        "max_frames": max_frames}))
+        "max_frames": max_frames, "label_style": label_style}))
     return out
 
 

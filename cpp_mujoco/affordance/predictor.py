@@ -39,6 +39,25 @@ from cpp_mujoco.affordance.score import ZoomWindow, crop_resize
 WEIGHTS = "weights/unet.pt"
 # task name -> shipped specialist checkpoint used instead of WEIGHTS for that task's frames
 TASK_WEIGHTS = {"MineIronOre-v0": "weights/mine_iron_ore.pt"}
+# label style -> {task: shipped checkpoint trained on that style's labels}; "reach" is the
+# default (WEIGHTS + TASK_WEIGHTS). See cpp_mujoco.affordance.labels and docs/affordance.md.
+STYLE_WEIGHTS = {"reach": {}, "zoom": {"HarvestLog-v0": "weights/zoom_harvest_log.pt"}}
+
+
+def style_weights(labels: str) -> dict[str, str]:
+    """The shipped ``{task: checkpoint}`` of label style ``labels``; an unknown style lists the valid ones."""
+    if labels not in STYLE_WEIGHTS:
+        raise ValueError(f"unknown affordance label style {labels!r}; valid: {', '.join(STYLE_WEIGHTS)}")
+    return STYLE_WEIGHTS[labels]
+
+
+def check_style(labels: str, task: str) -> None:
+    """Refuse a label style with no shipped net for ``task``, naming the tasks that have one."""
+    have = style_weights(labels)
+    short = TASKS[task_index(task)]
+    if have and short not in have:
+        raise ValueError(f"no shipped {labels!r}-label affordance net for {short}; "
+                         f"it exists for: {', '.join(have)}")
 
 
 def _task_array(task_ids, batch: int) -> np.ndarray:
@@ -73,15 +92,18 @@ class AffordancePredictor:
 
     @classmethod
     def load(cls, path: str | Path | None = None, device: str | torch.device = "cpu",
-             task_weights: dict | None = None) -> "AffordancePredictor":
+             task_weights: dict | None = None, labels: str = "reach") -> "AffordancePredictor":
         """Load a checkpoint from ``path``, or the weights shipped in the package when ``None``
         (``unet.pt`` and the specialists of :data:`TASK_WEIGHTS`).
 
         ``task_weights``: ``{task: checkpoint path}``, specialists for those tasks' frames (they
         replace the shipped ones; a path of ``None`` drops a shipped specialist). With ``path``
-        given, no shipped specialist is loaded unless named here.
+        given, no shipped specialist is loaded unless named here. ``labels``: ``"zoom"`` adds the
+        shipped nets trained on virtual zoom-in labels (:data:`STYLE_WEIGHTS`) as specialists.
         """
         from cpp_mujoco.affordance.train import load_checkpoint
+
+        styled = style_weights(labels)
 
         def strip(ckpt):
             return {k: v for k, v in ckpt.items() if k != "state_dict"}
@@ -93,7 +115,10 @@ class AffordancePredictor:
             pkg = resources.files("cpp_mujoco.affordance")
             # a specialist missing from the install falls back to unet.pt for its task
             specs = {t: ("package", w) for t, w in TASK_WEIGHTS.items() if pkg.joinpath(w).is_file()}
+            specs.update({t: ("package", w) for t, w in styled.items()})
         else:
+            if styled:
+                raise ValueError("labels selects shipped nets; with a path, pass task_weights instead")
             model, ckpt = load_checkpoint(Path(path))
             specs = {}
         for t, w in (task_weights or {}).items():

@@ -9,8 +9,8 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 from gymnasium import spaces
-from scipy.ndimage import gaussian_filter
 
+from cpp_mujoco.affordance.labels import LABEL_STYLES, LabelStyle, affordance_label
 from cpp_mujoco.envs.cave import CaveScene
 from cpp_mujoco.envs.forager import ACTIONS
 from cpp_mujoco.envs.render import RenderContext, Renderer
@@ -20,7 +20,6 @@ from cpp_mujoco.envs.surface import SurfaceScene
 
 PHASES: tuple[str, ...] = ("explore", "approach", "complete")
 FOVY = 70.0
-LABEL_DECAY = 10.0  # m: affordance labels fall to 1/e this far beyond reach
 _ATTACK, _USE = ACTIONS.index("attack"), ACTIONS.index("use")
 _NACTIONS = len(ACTIONS)
 _NO_BREAK = (-1, 0)
@@ -286,11 +285,12 @@ class ForageEnv(gym.Env):
         }
 
     # ---- privileged -------------------------------------------------------------------------
-    def affordance_label(self) -> np.ndarray:
+    def affordance_label(self, style: LabelStyle = LABEL_STYLES["reach"]) -> np.ndarray:
         """Simulator affordance label for the current frame: (H, W) float32 in [0, 1].
 
-        Pixels showing a target object, weighted by closeness (1 within reach, decaying by
-        ``exp(-(d - reach) / LABEL_DECAY)`` beyond), Gaussian-blurred (DESIGN 3.2, 4.2).
+        Pixels showing a target object, weighted by closeness (1 within reach, decaying beyond),
+        Gaussian-blurred (DESIGN 3.2, 4.2); ``style`` picks the per-pixel form (``reach``) or
+        virtual zoom-in windows (``zoom``), see :mod:`cpp_mujoco.affordance.labels`.
         For training the affordance model only; never an agent input.
         """
         if self._last_obs is None:
@@ -299,7 +299,4 @@ class ForageEnv(gym.Env):
         self.renderer.look(f.eye(self.scene.data), f.yaw, f.pitch)
         geom, depth = self.renderer.segment_depth(self.scene.data)
         is_target = (geom >= 0) & (self.scene.geom_block[np.maximum(geom, 0)] == self.scene.target_block)
-        closeness = np.where(depth <= REACH, 1.0, np.exp(-(depth - REACH) / LABEL_DECAY))
-        sigma = self.renderer.width / 64.0
-        label = gaussian_filter(is_target * closeness, sigma=sigma, mode="constant")
-        return np.clip(label, 0.0, 1.0).astype(np.float32)
+        return affordance_label(is_target, depth, REACH, style)

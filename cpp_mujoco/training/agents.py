@@ -107,7 +107,7 @@ def _affordance_observer(cfg: TrainConfig, obs_space: gym.spaces.Dict, labels: b
     core = cfg.agent_core_config()
     device = cfg.device if cfg.device.startswith("cuda") else "cpu"
     return AffordanceObserver(cfg.task, cfg.num_envs, obs_space["rgb"].shape,
-                              predictor=AffordancePredictor.load(device=device),
+                              predictor=AffordancePredictor.load(device=device, labels=cfg.affordance_labels),
                               gamma=float(core.behavior.gamma), labels=labels)
 
 

@@ -74,6 +74,8 @@ class TrainConfig:
     view: bool = False                    # serve the live viewer page during training (train --view)
     intrinsic: bool | None = None         # dreamerv3 only: the affordance intrinsic reward ls_imagine gets
                                           # (default: on for cpp_mujoco tasks, off for dmc, which has no affordance model)
+    affordance_labels: str = "reach"      # which shipped affordance nets: reach (unet.pt) | zoom
+                                          # (virtual zoom-in labels; HarvestLog-v0 only so far)
     agent_config: dict[str, Any] = field(default_factory=dict)  # resolved AgentConfig as a dict
 
     # -- helpers -------------------------------------------------------------------------------
@@ -249,12 +251,20 @@ def resolve(cfg: TrainConfig, agent_overrides: dict[str, Any] | None = None) -> 
     elif cfg.intrinsic and cfg.task.startswith("dmc/"):
         raise ValueError(f"intrinsic=true needs an affordance model, which dmc tasks do not have ({cfg.task}); "
                          f"set intrinsic=false or leave it unset")
+    if not cfg.task.startswith("dmc/"):
+        from cpp_mujoco.affordance.predictor import check_style
+
+        check_style(cfg.affordance_labels, cfg.task)
     if cfg.task.startswith("dmc/") and cfg.action_repeat is None:
         cfg.action_repeat = 2
     if cfg.logdir is None:
         cfg.logdir = str(Path("runs") / f"{short_task(cfg.task)}-{cfg.agent}-{cfg.seed}")
     cfg.agent_config = to_dict(agent_cfg)
     return cfg
+
+
+_FIELD_DEFAULTS = {f.name: f.default for f in dataclasses.fields(TrainConfig)
+                   if f.default is not dataclasses.MISSING}
 
 
 def config_diff(saved: dict[str, Any], new: dict[str, Any], prefix: str = "") -> list[str]:
@@ -267,7 +277,9 @@ def config_diff(saved: dict[str, Any], new: dict[str, Any], prefix: str = "") ->
             continue
         if prefix == "agent_config." and key in AGENT_RUNTIME_FIELDS:
             continue
-        a, b = saved.get(key, "<missing>"), new.get(key, "<missing>")
+        # a field added after a run was saved means its default for that run
+        a = saved.get(key, _FIELD_DEFAULTS.get(key, "<missing>") if not prefix else "<missing>")
+        b = new.get(key, "<missing>")
         if isinstance(a, dict) and isinstance(b, dict):
             out += config_diff(a, b, path + ".")
         elif a != b:

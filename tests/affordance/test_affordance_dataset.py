@@ -25,6 +25,10 @@ def test_collect_tiny_reproducible(tmp_path):
     p = dataset.save(a, tmp_path / "x.npz")
     c = dataset.load([p, p])
     assert len(c["frames"]) == 2 * n and "meta" not in c
+    # the same episodes with zoom-in labels: same frames, labels at least the per-pixel ones
+    z = dataset.collect("HarvestLog-v0", 2, label_style="zoom", **kw)
+    np.testing.assert_array_equal(z["frames"], a["frames"])
+    assert (z["labels"] >= a["labels"]).all() and '"label_style": "zoom"' in str(z["meta"])
 
 
 def test_peak_hits_and_evaluate_on_hand_data():

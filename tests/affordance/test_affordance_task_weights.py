@@ -66,3 +66,30 @@ def test_task_weights_override_and_mixed_batch(tmp_path, general):
     plain = AffordancePredictor.load(task_weights={"MineIronOre-v0": None})
     assert plain.task_models == {}
     np.testing.assert_array_equal(plain.predict(rgb, ORE), general.predict(rgb, ORE))
+
+
+def test_zoom_label_nets_replace_only_their_tasks(general):
+    """``labels="zoom"`` adds the nets trained on virtual zoom-in labels; every other task's frames
+    are scored exactly as with the default (reach-label) weights."""
+    from cpp_mujoco.affordance.predictor import STYLE_WEIGHTS, check_style
+
+    zoom_tasks = set(STYLE_WEIGHTS["zoom"])
+    assert zoom_tasks == {"HarvestLog-v0"}
+    ref = resources.files("cpp_mujoco.affordance").joinpath(STYLE_WEIGHTS["zoom"]["HarvestLog-v0"])
+    assert ref.is_file() and len(ref.read_bytes()) < 1024 * 1024
+    zoom, reach = AffordancePredictor.load(labels="zoom"), AffordancePredictor.load()
+    assert set(zoom.task_checkpoints) == {"MineIronOre-v0", "HarvestLog-v0"}
+    rgb = _rgb(3, seed=2)
+    for t, name in enumerate(TASKS):
+        a, b = zoom.predict(rgb, t), reach.predict(rgb, t)
+        if name in zoom_tasks:
+            assert np.abs(a - b).max() > 1e-3
+        else:
+            np.testing.assert_array_equal(a, b)
+    check_style("zoom", "cpp_mujoco/HarvestLog-v0")
+    with pytest.raises(ValueError, match="no shipped 'zoom'-label affordance net for ShearSheep-v0"):
+        check_style("zoom", "ShearSheep-v0")
+    with pytest.raises(ValueError, match="valid: reach, zoom"):
+        AffordancePredictor.load(labels="sharp")
+    with pytest.raises(ValueError, match="task_weights"):
+        AffordancePredictor.load(resources.files("cpp_mujoco.affordance").joinpath(WEIGHTS), labels="zoom")

@@ -34,6 +34,9 @@ def test_defaults_with_no_flags(capsys):
     (["--set", "stepz=3"], ["unknown config field 'stepz'", "steps"]),
     (["--set", "agent.world_model.rssm.detr=3"], ["agent.world_model.rssm.detr", "deter"]),
     (["--set", "steps=abc"], ["steps: expected an integer"]),
+    (["--set", "affordance_labels=blurry"], ["unknown affordance label style 'blurry'", "reach", "zoom"]),
+    (["--task", "ShearSheep-v0", "--set", "affordance_labels=zoom"],
+     ["no shipped 'zoom'-label affordance net for ShearSheep-v0", "HarvestLog-v0"]),
 ])
 def test_bad_input_lists_valid_choices(capsys, args, expected):
     rc, _, err = run_cli(capsys, "train", *args, "--print-config")
@@ -63,6 +66,14 @@ def test_config_diff_names_fields_and_ignores_runtime_ones():
     assert any(d.startswith("prefill (saved 200, now 7)") for d in diff)
     assert any(d.startswith("agent_config.world_model.rssm.deter") for d in diff)
     assert not any(d.startswith("steps") for d in diff)  # extending a run is allowed
+
+
+def test_config_saved_before_a_field_existed_means_its_default():
+    new = resolve(TrainConfig(preset="debug")).to_dict()
+    old = {k: v for k, v in new.items() if k != "affordance_labels"}
+    assert config_diff(old, new) == []
+    assert config_diff(old, {**new, "affordance_labels": "zoom"}) == [
+        "affordance_labels (saved 'reach', now 'zoom')"]
 
 
 def test_every_agent_has_a_builder():
