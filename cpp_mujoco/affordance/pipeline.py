@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from cpp_mujoco.affordance.score import (IntrinsicReward, affordance_score, concentration,
+from cpp_mujoco.affordance.score import (INTRINSIC_SCALE, IntrinsicReward, affordance_score, concentration,
                                          peak_near_centre, zoom_observation)
 from cpp_mujoco.training.jump_labels import JumpLabeler, Resolved
 
@@ -45,13 +45,14 @@ class PipelineStep:
 
 class AffordancePipeline:
     def __init__(self, predictor, task, num_envs: int = 1, gamma: float = 0.997, max_steps: int = 64,
-                 centre_frac: float = 0.5, zoom_kwargs: dict | None = None):
+                 centre_frac: float = 0.5, zoom_kwargs: dict | None = None,
+                 intrinsic_scale: float = INTRINSIC_SCALE):
         self.predictor = predictor
         self.task = task
         self.num_envs = num_envs
         self.centre_frac = centre_frac
         self.zoom_kwargs = dict(zoom_kwargs or {})   # passed to score.zoom_window (rel, fill, ...)
-        self.intrinsic = IntrinsicReward(num_envs)
+        self.intrinsic = IntrinsicReward(num_envs, scale=intrinsic_scale)
         self.labelers = [JumpLabeler(gamma=gamma, max_steps=max_steps) for _ in range(num_envs)]
 
     def reset_envs(self, rgb: np.ndarray, which=None, envs=None) -> PipelineStep:

@@ -108,7 +108,8 @@ def _affordance_observer(cfg: TrainConfig, obs_space: gym.spaces.Dict, labels: b
     device = cfg.device if cfg.device.startswith("cuda") else "cpu"
     return AffordanceObserver(cfg.task, cfg.num_envs, obs_space["rgb"].shape,
                               predictor=AffordancePredictor.load(device=device, labels=cfg.affordance_labels),
-                              gamma=float(core.behavior.gamma), labels=labels)
+                              gamma=float(core.behavior.gamma), labels=labels,
+                              intrinsic_scale=cfg.intrinsic_scale)
 
 
 def _build_ls_imagine(cfg: TrainConfig, obs_space: gym.spaces.Dict, act_space: gym.spaces.Discrete) -> Built:

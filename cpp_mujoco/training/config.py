@@ -24,6 +24,8 @@ from typing import Any
 
 import yaml
 
+from cpp_mujoco.affordance.score import INTRINSIC_SCALE
+
 # The agents, in the paper's order; training/agents.py registers a builder for each.
 ALL_AGENTS = ("dreamerv3", "ls_imagine", "cpp", "cpp_no_pacc", "cpp_no_dmis", "cpp_no_umpr")
 TRAIN_PRESETS = ("auto", "debug", "cpu", "paper")
@@ -74,6 +76,7 @@ class TrainConfig:
     view: bool = False                    # serve the live viewer page during training (train --view)
     intrinsic: bool | None = None         # dreamerv3 only: the affordance intrinsic reward ls_imagine gets
                                           # (default: on for cpp_mujoco tasks, off for dmc, which has no affordance model)
+    intrinsic_scale: float = INTRINSIC_SCALE  # r_int = scale * s_t at a new best (DESIGN 4.2; docs/learning.md)
     affordance_labels: str = "reach"      # which shipped affordance nets: reach (unet.pt) | zoom
                                           # (virtual zoom-in labels; HarvestLog-v0 only so far)
     agent_config: dict[str, Any] = field(default_factory=dict)  # resolved AgentConfig as a dict
@@ -251,6 +254,8 @@ def resolve(cfg: TrainConfig, agent_overrides: dict[str, Any] | None = None) -> 
     elif cfg.intrinsic and cfg.task.startswith("dmc/"):
         raise ValueError(f"intrinsic=true needs an affordance model, which dmc tasks do not have ({cfg.task}); "
                          f"set intrinsic=false or leave it unset")
+    if not cfg.intrinsic_scale >= 0:
+        raise ValueError(f"intrinsic_scale must be >= 0, got {cfg.intrinsic_scale}")
     if not cfg.task.startswith("dmc/"):
         from cpp_mujoco.affordance.predictor import check_style
 

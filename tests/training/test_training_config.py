@@ -88,3 +88,21 @@ def test_dreamerv3_intrinsic_reward_default_per_task():
     assert resolve(TrainConfig(agent="dreamerv3", task="dmc/cartpole-swingup")).intrinsic is False
     with pytest.raises(ValueError, match="affordance model"):
         resolve(TrainConfig(agent="dreamerv3", task="dmc/cartpole-swingup", intrinsic=True))
+
+
+def test_intrinsic_scale_and_label_style_reach_the_affordance_observer():
+    import gymnasium as gym
+    import numpy as np
+
+    from cpp_mujoco.training.agents import _affordance_observer
+
+    obs_space = gym.spaces.Dict({"rgb": gym.spaces.Box(0, 255, (64, 64, 3), np.uint8)})
+    cfg = resolve(TrainConfig(preset="debug", agent="dreamerv3", intrinsic_scale=1.0,
+                              affordance_labels="zoom"))
+    observer = _affordance_observer(cfg, obs_space, labels=False)
+    assert observer.pipe.intrinsic.scale == 1.0
+    assert set(observer.predictor.task_checkpoints) == {"MineIronOre-v0", "HarvestLog-v0"}
+    default = _affordance_observer(resolve(TrainConfig(preset="debug", agent="dreamerv3")), obs_space, labels=False)
+    assert default.pipe.intrinsic.scale == 0.01 and set(default.predictor.task_checkpoints) == {"MineIronOre-v0"}
+    with pytest.raises(ValueError, match="intrinsic_scale must be >= 0"):
+        resolve(TrainConfig(preset="debug", intrinsic_scale=-1.0))
