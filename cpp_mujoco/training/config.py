@@ -260,6 +260,8 @@ def resolve(cfg: TrainConfig, agent_overrides: dict[str, Any] | None = None) -> 
         from cpp_mujoco.affordance.predictor import check_style
 
         check_style(cfg.affordance_labels, cfg.task)
+    elif cfg.affordance_labels != "reach":
+        raise ValueError(f"affordance_labels picks affordance nets, which dmc tasks do not have ({cfg.task})")
     if cfg.task.startswith("dmc/") and cfg.action_repeat is None:
         cfg.action_repeat = 2
     if cfg.logdir is None:

@@ -104,5 +104,7 @@ def test_intrinsic_scale_and_label_style_reach_the_affordance_observer():
     assert set(observer.predictor.task_checkpoints) == {"MineIronOre-v0", "HarvestLog-v0"}
     default = _affordance_observer(resolve(TrainConfig(preset="debug", agent="dreamerv3")), obs_space, labels=False)
     assert default.pipe.intrinsic.scale == 0.01 and set(default.predictor.task_checkpoints) == {"MineIronOre-v0"}
+    with pytest.raises(ValueError, match="dmc tasks do not have"):
+        resolve(TrainConfig(task="dmc/cartpole-swingup", preset="debug", affordance_labels="zoom"))
     with pytest.raises(ValueError, match="intrinsic_scale must be >= 0"):
         resolve(TrainConfig(preset="debug", intrinsic_scale=-1.0))
