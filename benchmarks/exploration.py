@@ -29,7 +29,8 @@ import numpy as np
 import torch
 
 import cpp_mujoco  # noqa: F401  (registers the tasks)
-from cpp_mujoco.affordance.predictor import STYLE_WEIGHTS, AffordancePredictor, check_style
+from cpp_mujoco.affordance.labels import LABEL_STYLES
+from cpp_mujoco.affordance.predictor import AffordancePredictor, check_style
 from cpp_mujoco.affordance.score import IntrinsicReward, affordance_score
 from cpp_mujoco.envs.oracles import POLICIES
 from cpp_mujoco.training.config import canonical_task
@@ -153,7 +154,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--checkpoints", nargs="*", default=[], help="run logdirs whose actor to measure")
     p.add_argument("--checkpoint-episodes", type=int, default=5, help="episodes per checkpoint policy")
     p.add_argument("--max-episode-steps", type=int, default=None, help="override the task's time limit (quick checks)")
-    p.add_argument("--affordance-labels", default="reach", choices=sorted(STYLE_WEIGHTS),
+    p.add_argument("--affordance-labels", default="reach", choices=sorted(LABEL_STYLES),
                    help="which shipped affordance nets score the frames (training's affordance_labels)")
     p.add_argument("--out", default=str(RESULTS / "exploration"))
     args = p.parse_args(argv)

@@ -50,7 +50,7 @@ def label_style(name: str) -> LabelStyle:
     try:
         return LABEL_STYLES[name]
     except KeyError:
-        raise ValueError(f"unknown label style {name!r}; valid: {', '.join(LABEL_STYLES)}") from None
+        raise ValueError(f"unknown affordance label style {name!r}; valid: {', '.join(LABEL_STYLES)}") from None
 
 
 def closeness(depth: np.ndarray, reach: float, decay: float) -> np.ndarray:

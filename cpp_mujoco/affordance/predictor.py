@@ -34,21 +34,21 @@ import numpy as np
 import torch
 
 from cpp_mujoco.affordance import TASKS, task_index
+from cpp_mujoco.affordance.labels import label_style
 from cpp_mujoco.affordance.score import ZoomWindow, crop_resize
 
 WEIGHTS = "weights/unet.pt"
 # task name -> shipped specialist checkpoint used instead of WEIGHTS for that task's frames
 TASK_WEIGHTS = {"MineIronOre-v0": "weights/mine_iron_ore.pt"}
-# label style -> {task: shipped checkpoint trained on that style's labels}; "reach" is the
-# default (WEIGHTS + TASK_WEIGHTS). See cpp_mujoco.affordance.labels and docs/affordance.md.
-STYLE_WEIGHTS = {"reach": {}, "zoom": {"HarvestLog-v0": "weights/zoom_harvest_log.pt"}}
+# label style (a name in labels.LABEL_STYLES) -> {task: shipped checkpoint trained on that style's
+# labels}; a style not listed ("reach", the default) is WEIGHTS + TASK_WEIGHTS. docs/affordance.md.
+STYLE_WEIGHTS = {"zoom": {"HarvestLog-v0": "weights/zoom_harvest_log.pt"}}
 
 
 def style_weights(labels: str) -> dict[str, str]:
     """The shipped ``{task: checkpoint}`` of label style ``labels``; an unknown style lists the valid ones."""
-    if labels not in STYLE_WEIGHTS:
-        raise ValueError(f"unknown affordance label style {labels!r}; valid: {', '.join(STYLE_WEIGHTS)}")
-    return STYLE_WEIGHTS[labels]
+    label_style(labels)   # validates the name
+    return STYLE_WEIGHTS.get(labels, {})
 
 
 def check_style(labels: str, task: str) -> None:
