@@ -29,12 +29,13 @@ import numpy as np
 import torch
 
 import cpp_mujoco  # noqa: F401  (registers the tasks)
+from cpp_mujoco.affordance.labels import LABEL_STYLES, LabelStyle
 from cpp_mujoco.affordance.predictor import AffordancePredictor
 from cpp_mujoco.affordance.score import affordance_score
 from cpp_mujoco.agent import preset
 from cpp_mujoco.agent.cpp import make_cpp_agent
 from cpp_mujoco.agent.long_term import affordance_channel
-from cpp_mujoco.cognition import CognitionBatch, CognitionConfig
+from cpp_mujoco.cognition import CognitionBatch, CognitionConfig, cognitive_reward
 from cpp_mujoco.cognition.memory import observation_rmse
 from cpp_mujoco.envs.oracles import POLICIES
 
@@ -50,12 +51,13 @@ def build_agent(env, preset_name: str):
     return make_cpp_agent("cpp", env.observation_space, env.action_space, cfg)
 
 
-def rollout(task: str, cond: str, episodes: int, max_steps: int, seed0: int, preset_name: str, predictor) -> dict:
+def rollout(task: str, cond: str, episodes: int, max_steps: int, seed0: int, agent, predictor,
+            cog_cfg: CognitionConfig | None = None, label_style: LabelStyle = LABEL_STYLES["reach"]) -> dict:
+    """Oracle episodes driving ``agent`` (it supplies e_t, r̂_t, ô_t) and one fresh `CognitionBatch`
+    (``cog_cfg``, default the cpp one); ``cond`` picks M_t: the ``label_style`` label or ``predictor``."""
     env = gym.make(f"cpp_mujoco/{task}")
-    torch.manual_seed(0)
-    agent = build_agent(env, preset_name)
     A = int(env.action_space.n)
-    cog = CognitionBatch(CognitionConfig.for_agent("cpp"), 1, agent.embed_dim, A)
+    cog = CognitionBatch(cog_cfg or CognitionConfig.for_agent("cpp"), 1, agent.embed_dim, A)
     rec = {k: [] for k in ("episode", "t", "phase", "phase_gt", "progress", "memory_size", "tau",
                            "uncertainty", "theta", "jump", "score", "reward", "stagnant")}
     cost_cog, cost_pol = [], []
@@ -71,7 +73,7 @@ def rollout(task: str, cond: str, episodes: int, max_steps: int, seed0: int, pre
         for t in range(max_steps + 1):
             rgb = obs["rgb"]
             if cond == "oracle_map":
-                m = np.asarray(env.unwrapped.affordance_label(), np.float32)[None]
+                m = np.asarray(env.unwrapped.affordance_label(label_style), np.float32)[None]
             else:
                 m = np.asarray(predictor.predict(rgb[None], task), np.float32)
             score = np.asarray(affordance_score(m), np.float64).reshape(1)
@@ -128,7 +130,9 @@ def time_cog_only(embed_dim: int, A: int, steps: int, m: np.ndarray) -> np.ndarr
     return np.asarray(ts)
 
 
-def summarise(r: dict) -> dict:
+def summarise(r: dict, score_range: tuple | None = None) -> dict:
+    """Agreement, confusion and the Eq. 15 split of one rollout; ``score_range`` as the rollout's
+    `CognitionConfig.score_range` (r^c is recomputed from the recorded reward and score)."""
     rec = r["rec"]
     ph, gt = rec["phase"], rec["phase_gt"]
     cm = np.zeros((3, 3), int)
@@ -138,7 +142,7 @@ def summarise(r: dict) -> dict:
     q = lambda x: {str(k): float(np.quantile(x, k)) for k in QS}  # noqa: E731
     # Eq. 15 split: window mean of r^c = r_ext + s over the last k=20 steps of this episode (/k, "fixed"),
     # and the episodic max-cosine term (the rest of Progress).
-    rc = rec["reward"] + rec["score"]
+    rc = cognitive_reward(rec["reward"], rec["score"], score_range)
     win = np.zeros_like(rc)
     for i in range(len(rc)):
         j0 = i
@@ -319,7 +323,9 @@ def main() -> None:
     for task in TASKS:
         results[task], summary[task] = {}, {}
         for cond in CONDITIONS:
-            r = rollout(task, cond, args.episodes, args.max_steps, args.seed, args.preset, predictor)
+            torch.manual_seed(0)
+            agent = build_agent(gym.make(f"cpp_mujoco/{task}"), args.preset)
+            r = rollout(task, cond, args.episodes, args.max_steps, args.seed, agent, predictor)
             results[task][cond] = r
             summary[task][cond] = summarise(r)
             print(task, cond, json.dumps({k: summary[task][cond][k] for k in ("agreement", "best_constant_rate",

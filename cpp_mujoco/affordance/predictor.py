@@ -43,6 +43,10 @@ TASK_WEIGHTS = {"MineIronOre-v0": "weights/mine_iron_ore.pt"}
 # label style (a name in labels.LABEL_STYLES) -> {task: shipped checkpoint trained on that style's
 # labels}; a style not listed ("reach", the default) is WEIGHTS + TASK_WEIGHTS. docs/affordance.md.
 STYLE_WEIGHTS = {"zoom": {"HarvestLog-v0": "weights/zoom_harvest_log.pt"}}
+# label style -> (floor, target) of the shipped nets' affordance score: the mean U-Net score over the
+# HarvestLog-v0 oracle's steps 30-45 m from the nearest trunk and within 5 m of it
+# (benchmarks/results/exploration.md, exploration_zoom.md). CPP's calibrated PACC rescales s_t by it.
+SCORE_RANGE = {"reach": (0.0, 0.116), "zoom": (0.095, 0.274)}
 
 
 def style_weights(labels: str) -> dict[str, str]:

@@ -68,6 +68,19 @@ class MemoryConfig:
     """Memories written in the last N steps of the *current* episode are skipped by retrieval and by
     the Progress max-cosine (they are the working memory's business and their cosine to o_t is ~1).
     0 = literal Eqs. 15 / 22 (every memory is eligible)."""
+    progress_similarity: str = "max_cos"
+    """The memory term of Eq. 15: "max_cos", the literal max_e cos(f(o_t), f(e.o)); or
+    "reward_weighted", max_e cos(f(o_t), f(e.o)) * clip(e.r, 0, 1), similarity to memories that
+    carried a cognitive reward (the literal term is ~0.6 in every phase: docs/decisions.md,
+    "PACC calibration")."""
+
+    def __post_init__(self):
+        if self.progress_similarity not in PROGRESS_SIMILARITIES:
+            raise ValueError(f"unknown progress_similarity {self.progress_similarity!r}; "
+                             f"valid: {', '.join(PROGRESS_SIMILARITIES)}")
+
+
+PROGRESS_SIMILARITIES = ("max_cos", "reward_weighted")
 
 
 # --------------------------------------------------------------------- pure helpers
@@ -381,9 +394,13 @@ class DualMemory:
         return idx, (cos if idx.size == cos.size else cos[idx])
 
     def max_similarity(self, cos: tuple[np.ndarray, np.ndarray]) -> Optional[float]:
-        """The memory term of Eq. 15: max_e cos(f(o_t), f(e.o)); None when nothing is eligible."""
-        _, c = cos
-        return float(c.max()) if c.size else None
+        """The memory term of Eq. 15 (``cfg.progress_similarity``); None when nothing is eligible."""
+        idx, c = cos
+        if not c.size:
+            return None
+        if self.cfg.progress_similarity == "reward_weighted":
+            c = c * np.clip(self.episodic.rewards[idx], 0.0, 1.0)
+        return float(c.max())
 
     def retrieve(self, feature: np.ndarray, phase, cos=None) -> tuple[np.ndarray, np.ndarray]:
         """Eqs. 21-22: the top-K_r slot indices by sim, best first (ties: lower slot first), and scores."""

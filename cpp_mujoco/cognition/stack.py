@@ -42,9 +42,18 @@ __all__ = ["CognitionConfig", "CognitionBatch", "CognitionOutput", "CPP_AGENTS",
 CPP_AGENTS = ("cpp", "cpp_no_pacc", "cpp_no_dmis", "cpp_no_umpr")
 
 
-def cognitive_reward(reward, affordance_score):
-    """r^c_t = r_ext + s_t (DESIGN 4.3): the reward signal of Eqs. 15, 17, 23, 26-28."""
-    return np.asarray(reward, dtype=np.float64) + np.asarray(affordance_score, dtype=np.float64)
+def cognitive_reward(reward, affordance_score, score_range: Optional[tuple] = None):
+    """r^c_t = r_ext + s_t (DESIGN 4.3): the reward signal of Eqs. 15, 17, 23, 26-28.
+
+    With ``score_range = (floor, target)`` the score enters as ``clip((s - floor) / (target - floor),
+    0, 1)``: 0 where the affordance net scores a view with no target near, 1 where the target is in
+    reach, so Table 5's thresholds (0.05 / 0.2 / 0.4 / 0.7) see a signal on the [0, 1] scale they
+    were set for (docs/decisions.md, "PACC calibration")."""
+    s = np.asarray(affordance_score, dtype=np.float64)
+    if score_range is not None:
+        floor, target = score_range
+        s = np.clip((s - floor) / (target - floor), 0.0, 1.0)
+    return np.asarray(reward, dtype=np.float64) + s
 
 
 @dataclass
@@ -56,6 +65,15 @@ class CognitionConfig:
     shared_episodic: bool = True
     """CognitionBatch: one episodic memory (and one tau_t) for the run, written by all envs (True), or one
     per env (False).  With one env the two are the same."""
+    score_range: Optional[tuple] = None
+    """(floor, target) of the affordance score in r^c (:func:`cognitive_reward`); None: the raw score."""
+
+    def __post_init__(self):
+        if self.score_range is not None:
+            floor, target = (float(x) for x in self.score_range)
+            if not target > floor:
+                raise ValueError(f"score_range needs floor < target, got {self.score_range}")
+            self.score_range = (floor, target)
 
     @classmethod
     def for_agent(cls, agent: str = "cpp", **overrides) -> "CognitionConfig":
@@ -85,7 +103,7 @@ class CognitionConfig:
             return klass(**kw)
         return cls(features=build(FeatureConfig, d.get("features")), phase=build(PhaseConfig, d.get("phase")),
                    memory=build(MemoryConfig, d.get("memory")), regulator=build(RegulatorConfig, d.get("regulator")),
-                   shared_episodic=bool(d.get("shared_episodic", True)))
+                   shared_episodic=bool(d.get("shared_episodic", True)), score_range=d.get("score_range"))
 
 
 @dataclass
@@ -147,7 +165,7 @@ class CognitionBatch:
             raise RuntimeError("CognitionBatch.observe: commit() the previous step's actions first")
         emb = np.asarray(embedding, dtype=np.float32).reshape(N, self.feature_dim)
         r = np.asarray(reward, dtype=np.float64).reshape(N)
-        rc = cognitive_reward(r, np.asarray(affordance_score).reshape(N))
+        rc = cognitive_reward(r, np.asarray(affordance_score).reshape(N), self.cfg.score_range)
         r_hat = np.asarray(reward_pred, dtype=np.float64).reshape(N)
         r_err = np.abs(r - r_hat)
         eps_o = np.asarray(obs_error, dtype=np.float64).reshape(N)

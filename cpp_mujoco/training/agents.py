@@ -122,18 +122,31 @@ def _build_ls_imagine(cfg: TrainConfig, obs_space: gym.spaces.Dict, act_space: g
     return Built(agent, [observer])
 
 
+def cognition_config(cfg: TrainConfig):
+    """The cognition stack of a CPP run: Table 5 defaults with `cfg.agent`'s ablation switch, and for
+    `pacc=calibrated` the affordance score rescaled by its net's range and the reward-weighted memory
+    term of Eq. 15 (docs/decisions.md, "PACC calibration")."""
+    from cpp_mujoco.affordance.predictor import SCORE_RANGE
+    from cpp_mujoco.cognition import CognitionConfig
+
+    cog = CognitionConfig.for_agent(cfg.agent)
+    if cfg.pacc == "calibrated":
+        cog.score_range = SCORE_RANGE[cfg.affordance_labels]
+        cog.memory.progress_similarity = "reward_weighted"
+    return cog
+
+
 def _build_cpp(cfg: TrainConfig, obs_space: gym.spaces.Dict, act_space: gym.spaces.Discrete) -> Built:
     """CPP (and its ablations, by `cfg.agent`): `CPPAgent` (LS-Imagine + φ-conditioned world model,
     [φ, c]-conditioned actor-critic, w_explore entropy scaling) and the cognition observer, which
-    wraps the affordance observer and a `CognitionBatch` (`CognitionConfig.for_agent(cfg.agent)`)."""
+    wraps the affordance observer and a `CognitionBatch` (`cognition_config(cfg)`)."""
     from cpp_mujoco.agent.cpp import make_cpp_agent
-    from cpp_mujoco.cognition import CognitionConfig
     from cpp_mujoco.training.cognition_observer import CognitionObserver
 
     affordance = _affordance_observer(cfg, obs_space, labels=True)
     agent = make_cpp_agent(cfg.agent, obs_space, act_space, cfg.agent_core_config())
     observer = CognitionObserver(affordance, cfg.num_envs, agent.embed_dim, int(act_space.n),
-                                 CognitionConfig.for_agent(cfg.agent))
+                                 cognition_config(cfg))
     return Built(agent, [observer])
 
 

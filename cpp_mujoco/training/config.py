@@ -48,6 +48,9 @@ PRESET_DEFAULTS: dict[str, dict[str, Any]] = {
 MAX_REPLAY = 1_000_000
 
 
+PACC_MODES = ("paper", "calibrated")  # TrainConfig.pacc
+
+
 @dataclass
 class TrainConfig:
     task: str = "HarvestLog-v0"           # a cpp_mujoco task (short or full id) or dmc/<domain>-<task>
@@ -79,6 +82,9 @@ class TrainConfig:
     intrinsic_scale: float = INTRINSIC_SCALE  # r_int = scale * s_t at a new best (DESIGN 4.2; docs/learning.md)
     affordance_labels: str = "reach"      # which shipped affordance nets: reach (unet.pt) | zoom
                                           # (virtual zoom-in labels; HarvestLog-v0 only so far)
+    pacc: str = "paper"                   # cpp agents: paper (Table 5 on the raw score) | calibrated
+                                          # (score rescaled by the net's SCORE_RANGE, reward-weighted
+                                          # memory term; docs/decisions.md "PACC calibration")
     agent_config: dict[str, Any] = field(default_factory=dict)  # resolved AgentConfig as a dict
 
     # -- helpers -------------------------------------------------------------------------------
@@ -262,6 +268,10 @@ def resolve(cfg: TrainConfig, agent_overrides: dict[str, Any] | None = None) -> 
         check_style(cfg.affordance_labels, cfg.task)
     elif cfg.affordance_labels != "reach":
         raise ValueError(f"affordance_labels picks affordance nets, which dmc tasks do not have ({cfg.task})")
+    if cfg.pacc not in PACC_MODES:
+        raise ValueError(f"unknown pacc {cfg.pacc!r}; valid: {', '.join(PACC_MODES)}")
+    if cfg.pacc != "paper" and not cfg.agent.startswith("cpp"):
+        raise ValueError(f"pacc={cfg.pacc!r} configures CPP's phase controller; agent {cfg.agent!r} has none")
     if cfg.task.startswith("dmc/") and cfg.action_repeat is None:
         cfg.action_repeat = 2
     if cfg.logdir is None:
