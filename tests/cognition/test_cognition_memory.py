@@ -141,6 +141,16 @@ def test_recency_exclusion_and_progress_term():
     assert DualMemory(MemoryConfig(), 3, 2).max_similarity(DualMemory(MemoryConfig(), 3, 2).cosines(E1)) is None
 
 
+def test_reward_weighted_progress_term():
+    mem = DualMemory(MemoryConfig(recency_exclusion=0, tau_0=-1.0, progress_similarity="reward_weighted"), 3, 2)
+    for c, r in ((0.9, 0.0), (0.6, 0.5), (0.3, 2.0)):   # r^c above 1 counts as 1
+        mem.write(unit_with_cos(c), 0, r, 1.0, EXPLORE)
+    # max(0.9 * 0, 0.6 * 0.5, 0.3 * 1) = 0.3; the literal term would be 0.9
+    assert mem.max_similarity(mem.cosines(E1)) == pytest.approx(0.3)
+    with pytest.raises(ValueError, match="valid: max_cos, reward_weighted"):
+        MemoryConfig(progress_similarity="mean")
+
+
 # ------------------------------------------------------------------ Eq. 6
 def test_working_memory_attention_eq6_hand_computation():
     e = math.e

@@ -4,8 +4,8 @@ import pickle
 import numpy as np
 import pytest
 
-from cpp_mujoco.cognition import (APPROACH, EXPLORE, CognitionBatch, CognitionConfig, context_dim,
-                                  context_layout)
+from cpp_mujoco.cognition import (APPROACH, EXPLORE, CognitionBatch, CognitionConfig, cognitive_reward,
+                                  context_dim, context_layout)
 
 N, D, A = 3, 16, 12
 
@@ -68,6 +68,26 @@ def test_surprise_and_cognitive_reward_wiring():
     assert b.commit([3])[0]                               # 0.625 > tau_0 = 0.3
     np.testing.assert_array_equal(b.memory[0].episodic.actions[0], np.eye(A)[3])
     assert b.memory[0].episodic.rewards[0] == 1.25
+
+
+def test_cognitive_reward_score_range_rescales_the_score_only():
+    r, s = np.array([0.0, 0.0, 0.0, 1.0]), np.array([0.05, 0.1, 0.3, 0.2])
+    np.testing.assert_allclose(cognitive_reward(r, s), r + s)                    # paper: raw score
+    # (s - 0.1) / (0.3 - 0.1), clipped to [0, 1]; the extrinsic reward is added unscaled
+    np.testing.assert_allclose(cognitive_reward(r, s, (0.1, 0.3)), [0.0, 0.0, 1.0, 1.5])
+
+
+def test_score_range_reaches_r_c_and_round_trips():
+    cfg = CognitionConfig(score_range=[0.1, 0.3])
+    assert cfg.score_range == (0.1, 0.3)
+    assert CognitionConfig.from_dict(cfg.to_dict()) == cfg
+    b = CognitionBatch(cfg, 1, 4, A)
+    out = b.observe(np.ones((1, 4)), [0.0], [0.2], [0.5], [0.0])
+    assert out.progress[0] == pytest.approx(0.5 / 20)     # r^c = (0.2 - 0.1) / 0.2
+    assert b.commit([0])[0]                               # surprise 0.5 > tau_0
+    assert b.memory[0].episodic.rewards[0] == pytest.approx(0.5)   # memories store the rescaled r^c
+    with pytest.raises(ValueError, match="floor < target"):
+        CognitionConfig(score_range=(0.3, 0.3))
 
 
 @pytest.mark.parametrize("shared", [True, False])

@@ -108,3 +108,19 @@ def test_intrinsic_scale_and_label_style_reach_the_affordance_observer():
         resolve(TrainConfig(task="dmc/cartpole-swingup", preset="debug", affordance_labels="zoom"))
     with pytest.raises(ValueError, match="intrinsic_scale must be >= 0"):
         resolve(TrainConfig(preset="debug", intrinsic_scale=-1.0))
+
+
+def test_pacc_modes_configure_the_cognition_stack():
+    from cpp_mujoco.affordance.predictor import SCORE_RANGE
+    from cpp_mujoco.training.agents import cognition_config
+
+    paper = cognition_config(resolve(TrainConfig(preset="debug", agent="cpp")))
+    assert paper.score_range is None and paper.memory.progress_similarity == "max_cos"
+    cal = cognition_config(resolve(TrainConfig(preset="debug", agent="cpp_no_umpr", pacc="calibrated",
+                                               affordance_labels="zoom")))
+    assert cal.score_range == SCORE_RANGE["zoom"] and cal.memory.progress_similarity == "reward_weighted"
+    assert not cal.regulator.modulate                       # the ablation switch is kept
+    with pytest.raises(ValueError, match="valid: paper, calibrated"):
+        resolve(TrainConfig(preset="debug", agent="cpp", pacc="tuned"))
+    with pytest.raises(ValueError, match="has none"):
+        resolve(TrainConfig(preset="debug", agent="dreamerv3", pacc="calibrated"))
