@@ -110,7 +110,8 @@ class Agent:
         info["embed"]: encoder embedding (B, E) of the current obs. With predict=True also the
         prior's prediction of the current step made before seeing it: info["prior_recon"]
         (dict key -> (B, H, W, C) in [0, 1] for images, (B, D) for vectors) and
-        info["prior_reward"] (B,)."""
+        info["prior_reward"] (B,), the extrinsic reward head's r̂_t (not the intrinsic head's:
+        CPP compares it with the env's reward, Eqs. 19 and 23)."""
         assert mode in ("sample", "mode"), mode
         data = self.wm.preprocess(self._to_torch(obs))
         batch = data["is_first"].shape[0]
@@ -124,7 +125,8 @@ class Agent:
         info: dict[str, Any] = {"embed": embed.cpu().numpy(), "action_probs": dist.probs.cpu().numpy()}
         if predict:
             info["prior_recon"] = self._decode_feat(prior.feat(), wm_cond)
-            info["prior_reward"] = self.wm.imagined_reward(prior.feat(), wm_cond).cpu().numpy()
+            reward = self.wm.head_dist("reward", self.wm.head_input("reward", prior.feat(), wm_cond))
+            info["prior_reward"] = reward.mean.cpu().numpy()
         new_state = PolicyState(latent, self.wm.pad_action(action))
         return action.argmax(-1).cpu().numpy(), new_state, info
 

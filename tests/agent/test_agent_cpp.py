@@ -130,3 +130,25 @@ def test_ablation_configs():
     for name in CPP_AGENTS[1:]:
         a = make_agent(name, space(), gym.spaces.Discrete(A), config())
         assert a.agent_name == name and a.config.behavior.cond_dim == 3 + a.context_dim
+
+
+def test_prior_reward_is_the_extrinsic_head_only(agent):
+    """Eqs. 19 / 23 compare r̂ with the env's extrinsic reward: the intrinsic head must not enter it."""
+    agent = copy.deepcopy(agent)
+    data = batch(agent)
+    obs = {"rgb": data["rgb"][:, 0], "affordance": data["affordance"][:, 0], "is_first": data["is_first"][:, 0],
+           "wm_cond": data["wm_cond"][:, 0], "ac_cond": data["ac_cond"][:, 0]}
+    torch.manual_seed(0)
+    with torch.no_grad():                            # heads are zero-initialised: make both predict
+        for name in ("reward", "intrinsic"):
+            for p in agent.wm.heads[name].parameters():
+                p.add_(0.5 * torch.randn_like(p))
+    torch.manual_seed(1)                             # the same latent samples in both calls
+    _, _, before = agent.policy(obs, None, mode="mode")
+    with torch.no_grad():
+        for p in agent.wm.heads["intrinsic"].parameters():
+            p.add_(1.0)
+    torch.manual_seed(1)
+    _, _, after = agent.policy(obs, None, mode="mode")
+    assert np.abs(before["prior_reward"]).max() > 1e-3
+    np.testing.assert_allclose(after["prior_reward"], before["prior_reward"], rtol=1e-6)
