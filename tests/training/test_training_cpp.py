@@ -27,14 +27,16 @@ def _equal(a, b, path="state") -> None:
         assert a == b or (a != a and b != b), (path, a, b)
 
 
-@pytest.mark.parametrize("agent", ["cpp", "cpp_no_pacc", "cpp_no_dmis", "cpp_no_umpr"])
-def test_cpp_run(tmp_path, agent):
+@pytest.mark.parametrize("agent,flags", [("cpp", []), ("cpp_no_pacc", []), ("cpp_no_dmis", []), ("cpp_no_umpr", []),
+                                         ("cpp", ["--set", "pacc=calibrated"])],
+                         ids=["cpp", "cpp_no_pacc", "cpp_no_dmis", "cpp_no_umpr", "cpp-pacc_calibrated"])
+def test_cpp_run(tmp_path, agent, flags):
     from training_helpers import cli, train_args
 
     logdir = tmp_path / agent
     extra = ["--agent", agent, "--prefill", str(PREFILL), "--max-episode-steps", str(EPISODE),
              "--train-ratio", "2", "--eval-every", "0", "--eval-episodes", "1", "--video-every", "0",
-             "--checkpoint-every", "0", "--log-every", "100"]
+             "--checkpoint-every", "0", "--log-every", "100", *flags]
     result = cli(train_args(logdir, steps=STEPS, extra=extra), timeout=200)
     assert result.returncode == 0, result.stdout + result.stderr
     summary = json.loads(result.stdout.strip().splitlines()[-1])
@@ -64,7 +66,9 @@ def test_cpp_run(tmp_path, agent):
     if agent == "cpp_no_umpr":
         theta = d["theta"][:n].astype(np.float64)
         assert np.isclose(theta[:, None], [0.5, 0.6, 0.7], atol=1e-6).any(1).all()   # θ_base(φ), not modulated
-    if agent == "cpp":
+    if flags:
+        assert json.loads((logdir / "config.json").read_text())["pacc"] == "calibrated"
+    elif agent == "cpp":
         _round_trip(state, logdir)
 
 
