@@ -1,0 +1,142 @@
+"""Does a trained world model's intrinsic-reward head pay for what the env does not?
+
+    MUJOCO_GL=egl python benchmarks/reward_head_probe.py --checkpoint runs/learning_zoom_s1/HarvestLog-v0-cpp-0
+
+The gated intrinsic reward (DESIGN 4.2) pays s_t only when s_t beats the episode's best so far, a
+fact about the whole episode that the world model's state may not hold. A head that cannot tell
+predicts the average: a positive reward for any view of a tree, also on the tenth step of holding
+it, and an actor trained in imagination can then be paid for standing still. This plays real
+episodes of a checkpoint (its actor's mode with its own cognition stack, as in evaluation, and
+uniform random actions through the same filter) and compares, per step, the intrinsic head's
+prediction on the posterior state with the gated reward the env step really earned (the run's
+affordance net and `intrinsic_scale`).
+
+Writes ``benchmarks/results/reward_head_probe.{json,md}`` (or ``--out``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+import cpp_mujoco  # noqa: F401  (registers the tasks)
+from cpp_mujoco.affordance.predictor import AffordancePredictor
+from cpp_mujoco.affordance.score import IntrinsicReward, affordance_score
+from cpp_mujoco.evaluation.evaluate import evaluation_step, load_run_agent
+
+RESULTS = Path(__file__).resolve().parent / "results"
+FIRST_SEED = 30_000                            # apart from training, eval and the other probes' seeds
+
+
+def episode(cfg, built, predictor, seed: int, random_actions: bool, max_steps: int) -> dict:
+    """Per-step (predicted intrinsic, real gated intrinsic, score) of one episode."""
+    agent = built.agent
+    evaluators = [o.evaluator(1) for o in built.observers]
+    env = gym.make(cfg.task)
+    obs, info = env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    gate = IntrinsicReward(1, scale=cfg.intrinsic_scale)
+    state, first, last_action = None, True, 0
+    pred, real, score, moved = [], [], [], []
+    start = env.unwrapped.scene.forager.position(env.unwrapped.scene.data)[:2].copy()
+    for t in range(max_steps):
+        s = float(np.asarray(affordance_score(predictor.predict(obs["rgb"][None], cfg.task))).reshape(-1)[0])
+        r = float(gate.step(s))                 # as the training pipeline, the reset frame included
+        step = {k: np.asarray(v)[None] for k, v in obs.items()}
+        step.update(is_first=np.array([first]), action=np.array([last_action]),
+                    reward=np.zeros(1, np.float32), is_terminal=np.zeros(1, bool))
+        with torch.no_grad():
+            action, state, _ = evaluation_step(agent, evaluators, step, list(obs), state)
+            wm = agent.wm
+            feat = state.latent.feat()
+            cond = torch.as_tensor(step["wm_cond"], dtype=torch.float32) if "wm_cond" in step else None
+            p = float(wm.head_dist("intrinsic", wm.head_input("intrinsic", feat, cond)).mean[0])
+        if random_actions:
+            action = np.array([int(rng.integers(env.action_space.n))])
+            state = type(state)(state.latent, wm.pad_action(torch.eye(env.action_space.n)[action]))
+        pred.append(p), real.append(r), score.append(s)
+        first, last_action = False, int(action[0])
+        obs, _, terminated, truncated, info = env.step(last_action)
+        scene = env.unwrapped.scene
+        moved.append(float(np.linalg.norm(scene.forager.position(scene.data)[:2] - start)))
+        if terminated or truncated:
+            break
+    env.close()
+    return {"seed": seed, "pred": pred, "real": real, "score": score, "farthest_m": max(moved),
+            "success": bool(info.get("success", False))}
+
+
+def summarise(rows: list[dict]) -> dict:
+    pred = np.concatenate([r["pred"] for r in rows])
+    real = np.concatenate([r["real"] for r in rows])
+    paid = real > 0
+    return {"episodes": len(rows), "steps": int(len(pred)),
+            "pred_per_step": float(pred.mean()), "real_per_step": float(real.mean()),
+            "pred_per_episode": float(pred.sum() / len(rows)), "real_per_episode": float(real.sum() / len(rows)),
+            "paid_step_frac": float(paid.mean()),
+            "pred_on_unpaid_steps": float(pred[~paid].mean()) if (~paid).any() else None,
+            "pred_on_paid_steps": float(pred[paid].mean()) if paid.any() else None,
+            "real_on_paid_steps": float(real[paid].mean()) if paid.any() else None,
+            "corr": float(np.corrcoef(pred, real)[0, 1]) if pred.std() > 0 and real.std() > 0 else None,
+            "farthest_m_median": float(np.median([r["farthest_m"] for r in rows])),
+            "success_rate": float(np.mean([r["success"] for r in rows]))}
+
+
+def markdown(report: dict) -> str:
+    f = lambda x: "-" if x is None else f"{x:.4f}"  # noqa: E731
+    L = ["# Intrinsic-reward head vs the gated reward the env paid", "", "```", report["command"], "```", "",
+         f"Checkpoint: {report['checkpoint']} (step {report['step']}, intrinsic_scale {report['intrinsic_scale']}, "
+         f"`{report['labels']}` affordance labels). Seeds {FIRST_SEED}.., at most {report['max_steps']} steps "
+         f"per episode. Wall time {report['wall_s']:.0f} s.", "",
+         "| policy | episodes | steps | head / step | env / step | head / episode | env / episode | steps paid (%) "
+         "| head on unpaid steps | head on paid steps | env on paid steps | corr | farthest from spawn (m, median) |",
+         "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for name, d in report["summary"].items():
+        L.append(f"| {name} | {d['episodes']} | {d['steps']} | {f(d['pred_per_step'])} | {f(d['real_per_step'])} "
+                 f"| {d['pred_per_episode']:.2f} | {d['real_per_episode']:.2f} | {100 * d['paid_step_frac']:.1f} "
+                 f"| {f(d['pred_on_unpaid_steps'])} | {f(d['pred_on_paid_steps'])} | {f(d['real_on_paid_steps'])} "
+                 f"| {f(d['corr'])} | {d['farthest_m_median']:.1f} |")
+    L += ["", "head = the intrinsic head's mean on the posterior state of step t; env = the gated reward "
+          "step t earned (scale x score at a new episode best, else 0).", ""]
+    return "\n".join(L)
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--checkpoint", required=True, help="a run directory or checkpoint folder with an intrinsic head")
+    p.add_argument("--episodes", type=int, default=2)
+    p.add_argument("--max-steps", type=int, default=1000)
+    p.add_argument("--out", default=str(RESULTS / "reward_head_probe"), help="output path without suffix")
+    args = p.parse_args(argv)
+    torch.set_num_threads(1)
+    t0 = time.time()
+    cfg, built, ck, manifest = load_run_agent(args.checkpoint)
+    if "intrinsic" not in built.agent.wm.heads:
+        raise SystemExit(f"{args.checkpoint}: agent {cfg.agent} has no intrinsic-reward head")
+    predictor = AffordancePredictor.load(labels=cfg.affordance_labels)
+    summary = {}
+    for name, random_actions in (("actor (mode)", False), ("uniform random actions", True)):
+        rows = [episode(cfg, built, predictor, FIRST_SEED + i, random_actions, args.max_steps)
+                for i in range(args.episodes)]
+        summary[name] = summarise(rows)
+        print(name, json.dumps(summary[name]), f"{time.time() - t0:.0f}s", flush=True)
+    report = {"command": "MUJOCO_GL=egl python " + " ".join(["benchmarks/reward_head_probe.py"] + (argv or sys.argv[1:])),
+              "checkpoint": str(ck), "step": manifest.get("step"), "intrinsic_scale": cfg.intrinsic_scale,
+              "labels": cfg.affordance_labels, "max_steps": args.max_steps, "summary": summary,
+              "wall_s": time.time() - t0}
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.with_suffix(".json").write_text(json.dumps(report, indent=1))
+    out.with_suffix(".md").write_text(markdown(report))
+    print(out.with_suffix(".md").read_text())
+
+
+if __name__ == "__main__":
+    main()
