@@ -42,13 +42,16 @@ def episode(cfg, built, predictor, seed: int, random_actions: bool, max_steps: i
     env = gym.make(cfg.task)
     obs, info = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
-    gate = IntrinsicReward(1, scale=cfg.intrinsic_scale)
+    gate = IntrinsicReward(1, scale=cfg.intrinsic_scale, kind=cfg.intrinsic_reward,
+                           gamma=float(cfg.agent_core_config().behavior.gamma))
     state, first, last_action = None, True, 0
     pred, real, score, moved = [], [], [], []
     start = env.unwrapped.scene.forager.position(env.unwrapped.scene.data)[:2].copy()
     for t in range(max_steps):
         s = float(np.asarray(affordance_score(predictor.predict(obs["rgb"][None], cfg.task))).reshape(-1)[0])
-        r = float(gate.step(s))                 # as the training pipeline, the reset frame included
+        r = float(gate.step(s))
+        if t == 0:
+            r = 0.0                             # the training observer stores 0 on an episode's first step
         step = {k: np.asarray(v)[None] for k, v in obs.items()}
         step.update(is_first=np.array([first]), action=np.array([last_action]),
                     reward=np.zeros(1, np.float32), is_terminal=np.zeros(1, bool))
@@ -92,7 +95,8 @@ def summarise(rows: list[dict]) -> dict:
 def markdown(report: dict) -> str:
     f = lambda x: "-" if x is None else f"{x:.4f}"  # noqa: E731
     L = ["# Intrinsic-reward head vs the gated reward the env paid", "", "```", report["command"], "```", "",
-         f"Checkpoint: {report['checkpoint']} (step {report['step']}, intrinsic_scale {report['intrinsic_scale']}, "
+         f"Checkpoint: {report['checkpoint']} (step {report['step']}, `{report['intrinsic_reward']}` intrinsic reward, "
+         f"intrinsic_scale {report['intrinsic_scale']}, "
          f"`{report['labels']}` affordance labels). Seeds {FIRST_SEED}.., at most {report['max_steps']} steps "
          f"per episode. Wall time {report['wall_s']:.0f} s.", "",
          "| policy | episodes | steps | head / step | env / step | head / episode | env / episode | steps paid (%) "
@@ -104,7 +108,8 @@ def markdown(report: dict) -> str:
                  f"| {f(d['pred_on_unpaid_steps'])} | {f(d['pred_on_paid_steps'])} | {f(d['real_on_paid_steps'])} "
                  f"| {f(d['corr'])} | {d['farthest_m_median']:.1f} |")
     L += ["", "head = the intrinsic head's mean on the posterior state of step t; env = the gated reward "
-          "step t earned (scale x score at a new episode best, else 0).", ""]
+          "step t earned (gated: scale x score at a new episode best, else 0; potential: scale x (gamma s_t - s_{t-1})), "
+          "0 on the reset frame as the training observer stores it.", ""]
     return "\n".join(L)
 
 
@@ -129,6 +134,7 @@ def main(argv: list[str] | None = None) -> None:
         print(name, json.dumps(summary[name]), f"{time.time() - t0:.0f}s", flush=True)
     report = {"command": "MUJOCO_GL=egl python " + " ".join(["benchmarks/reward_head_probe.py"] + (argv or sys.argv[1:])),
               "checkpoint": str(ck), "step": manifest.get("step"), "intrinsic_scale": cfg.intrinsic_scale,
+              "intrinsic_reward": cfg.intrinsic_reward,
               "labels": cfg.affordance_labels, "max_steps": args.max_steps, "summary": summary,
               "wall_s": time.time() - t0}
     out = Path(args.out)

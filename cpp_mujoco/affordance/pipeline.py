@@ -46,13 +46,13 @@ class PipelineStep:
 class AffordancePipeline:
     def __init__(self, predictor, task, num_envs: int = 1, gamma: float = 0.997, max_steps: int = 64,
                  centre_frac: float = 0.5, zoom_kwargs: dict | None = None,
-                 intrinsic_scale: float = INTRINSIC_SCALE):
+                 intrinsic_scale: float = INTRINSIC_SCALE, intrinsic_reward: str = "gated"):
         self.predictor = predictor
         self.task = task
         self.num_envs = num_envs
         self.centre_frac = centre_frac
         self.zoom_kwargs = dict(zoom_kwargs or {})   # passed to score.zoom_window (rel, fill, ...)
-        self.intrinsic = IntrinsicReward(num_envs, scale=intrinsic_scale)
+        self.intrinsic = IntrinsicReward(num_envs, scale=intrinsic_scale, kind=intrinsic_reward, gamma=gamma)
         self.labelers = [JumpLabeler(gamma=gamma, max_steps=max_steps) for _ in range(num_envs)]
 
     def reset_envs(self, rgb: np.ndarray, which=None, envs=None) -> PipelineStep:

@@ -1,4 +1,4 @@
-"""Affordance score, gated intrinsic reward, concentration and the virtual zoom-in (DESIGN 4.2).
+"""Affordance score, intrinsic reward (gated or potential-based), concentration and the virtual zoom-in (DESIGN 4.2).
 
 Pure numpy; every function takes a map ``M`` of shape ``(H, W)`` (or ``(..., H, W)`` where
 stated) with values in [0, 1]. Conventions (also in docs/affordance.md):
@@ -47,44 +47,71 @@ def affordance_score(m: np.ndarray, sigma_frac: float = 0.5) -> np.ndarray | flo
     return float(s) if s.ndim == 0 else s
 
 
-class IntrinsicReward:
-    """LS-Imagine's gated intrinsic reward, one state per env.
+INTRINSIC_REWARDS = ("gated", "potential")
 
-    ``r_int = scale * s_t`` when ``s_t`` is strictly greater than the best score seen so far in the
-    episode, else 0; the best starts at 0 on :meth:`reset`, so the first positive score of an
-    episode is rewarded and a zero map never is. Works for ``num_envs`` envs at once: :meth:`step`
-    takes a scalar (``num_envs == 1``) or an array ``(num_envs,)``; :meth:`reset` takes ``None``
-    (all envs), an index, or a boolean mask (e.g. the ``done`` flags of a vector env).
+
+class IntrinsicReward:
+    """The affordance intrinsic reward, one state per env.
+
+    ``kind="gated"`` (DESIGN 4.2, LS-Imagine's gating): ``r_int = scale * s_t`` when ``s_t`` is
+    strictly greater than the best score seen so far in the episode, else 0; the best starts at 0
+    on :meth:`reset`, so the first positive score of an episode is rewarded and a zero map never is.
+
+    ``kind="potential"``: potential-based shaping with potential ``scale * s`` (Ng et al., 1999),
+    ``r_int = scale * (gamma * s_t - s_{t-1})``, 0 on an episode's first frame. It leaves the
+    optimal policy unchanged and depends on two consecutive frames only, which a world model's
+    state holds, where the gate depends on the whole episode (docs/decisions.md).
+
+    Works for ``num_envs`` envs at once: :meth:`step` takes a scalar (``num_envs == 1``) or an
+    array ``(num_envs,)``; :meth:`reset` takes ``None`` (all envs), an index, or a boolean mask
+    (e.g. the ``done`` flags of a vector env).
     """
 
-    def __init__(self, num_envs: int = 1, scale: float = INTRINSIC_SCALE):
+    def __init__(self, num_envs: int = 1, scale: float = INTRINSIC_SCALE, kind: str = "gated",
+                 gamma: float = 0.997):
+        if kind not in INTRINSIC_REWARDS:
+            raise ValueError(f"unknown intrinsic reward {kind!r}; valid: {', '.join(INTRINSIC_REWARDS)}")
         self.num_envs = num_envs
         self.scale = scale
-        self.best = np.zeros(num_envs, dtype=np.float64)
+        self.kind = kind
+        self.gamma = gamma
+        # gated: the episode's best score; potential: the previous frame's score (NaN: none yet)
+        self.best = np.full(num_envs, self._start(), dtype=np.float64)
+
+    def _start(self) -> float:
+        return 0.0 if self.kind == "gated" else np.nan
 
     def reset(self, which=None) -> None:
         if which is None:
-            self.best[:] = 0.0
+            self.best[:] = self._start()
         else:
-            self.best[np.asarray(which)] = 0.0
+            self.best[np.asarray(which)] = self._start()
 
     def step(self, score):
         s = np.asarray(score, dtype=np.float64)
         scalar = s.ndim == 0
         s = s.reshape(self.num_envs)
-        better = s > self.best
-        r = np.where(better, self.scale * s, 0.0)
-        self.best = np.where(better, s, self.best)
+        if self.kind == "gated":
+            better = s > self.best
+            r = np.where(better, self.scale * s, 0.0)
+            self.best = np.where(better, s, self.best)
+        else:
+            r = np.where(np.isnan(self.best), 0.0, self.scale * (self.gamma * s - self.best))
+            self.best = s.copy()
         return float(r[0]) if scalar else r
 
     __call__ = step
 
     def state_dict(self) -> dict:
-        return {"best": self.best.copy(), "scale": self.scale}
+        return {"best": self.best.copy(), "scale": self.scale, "kind": self.kind, "gamma": self.gamma}
 
     def load_state_dict(self, d: dict) -> None:
+        kind = d.get("kind", "gated")           # checkpoints from before "potential" existed
+        if kind != self.kind:
+            raise ValueError(f"intrinsic reward state is {kind!r}, this one is {self.kind!r}")
         self.best = np.array(d["best"], dtype=np.float64)
         self.scale = float(d["scale"])
+        self.gamma = float(d.get("gamma", self.gamma))
 
 
 # ---- concentration ------------------------------------------------------------------------------

@@ -51,7 +51,7 @@ def to_channel(maps: np.ndarray) -> np.ndarray:
 class AffordanceObserver(Observer):
     def __init__(self, task: str, num_envs: int, image_shape: tuple[int, int, int], predictor=None,
                  gamma: float = 0.997, max_steps: int = 64, labels: bool = True, image_key: str = "rgb",
-                 intrinsic_scale: float = INTRINSIC_SCALE):
+                 intrinsic_scale: float = INTRINSIC_SCALE, intrinsic_reward: str = "gated"):
         from cpp_mujoco.affordance import task_index
         from cpp_mujoco.affordance.pipeline import AffordancePipeline
         from cpp_mujoco.affordance.predictor import AffordancePredictor
@@ -63,7 +63,8 @@ class AffordanceObserver(Observer):
         self.image_key = image_key
         self.predictor = predictor if predictor is not None else AffordancePredictor.load()
         self.pipe = AffordancePipeline(self.predictor, self.task, num_envs=num_envs, gamma=gamma,
-                                       max_steps=max_steps, intrinsic_scale=intrinsic_scale)
+                                       max_steps=max_steps, intrinsic_scale=intrinsic_scale,
+                                       intrinsic_reward=intrinsic_reward)
         h, w = image_shape[:2]
         self.channel_shape = (h, w, 1)
         f32 = np.float32

@@ -109,7 +109,7 @@ def _affordance_observer(cfg: TrainConfig, obs_space: gym.spaces.Dict, labels: b
     return AffordanceObserver(cfg.task, cfg.num_envs, obs_space["rgb"].shape,
                               predictor=AffordancePredictor.load(device=device, labels=cfg.affordance_labels),
                               gamma=float(core.behavior.gamma), labels=labels,
-                              intrinsic_scale=cfg.intrinsic_scale)
+                              intrinsic_scale=cfg.intrinsic_scale, intrinsic_reward=cfg.intrinsic_reward)
 
 
 def _build_ls_imagine(cfg: TrainConfig, obs_space: gym.spaces.Dict, act_space: gym.spaces.Discrete) -> Built:

@@ -24,7 +24,7 @@ from typing import Any
 
 import yaml
 
-from cpp_mujoco.affordance.score import INTRINSIC_SCALE
+from cpp_mujoco.affordance.score import INTRINSIC_REWARDS, INTRINSIC_SCALE
 
 # The agents, in the paper's order; training/agents.py registers a builder for each.
 ALL_AGENTS = ("dreamerv3", "ls_imagine", "cpp", "cpp_no_pacc", "cpp_no_dmis", "cpp_no_umpr")
@@ -80,6 +80,8 @@ class TrainConfig:
     intrinsic: bool | None = None         # dreamerv3 only: the affordance intrinsic reward ls_imagine gets
                                           # (default: on for cpp_mujoco tasks, off for dmc, which has no affordance model)
     intrinsic_scale: float = INTRINSIC_SCALE  # r_int = scale * s_t at a new best (DESIGN 4.2; docs/learning.md)
+    intrinsic_reward: str = "gated"       # gated (DESIGN 4.2) | potential (scale * (gamma s_t - s_{t-1});
+                                          # docs/decisions.md "Potential-based intrinsic reward")
     affordance_labels: str = "reach"      # which shipped affordance nets: reach (unet.pt) | zoom
                                           # (virtual zoom-in labels; HarvestLog-v0 only so far)
     pacc: str = "paper"                   # cpp agents: paper (Table 5 on the raw score) | calibrated
@@ -262,6 +264,8 @@ def resolve(cfg: TrainConfig, agent_overrides: dict[str, Any] | None = None) -> 
                          f"set intrinsic=false or leave it unset")
     if not cfg.intrinsic_scale >= 0:
         raise ValueError(f"intrinsic_scale must be >= 0, got {cfg.intrinsic_scale}")
+    if cfg.intrinsic_reward not in INTRINSIC_REWARDS:
+        raise ValueError(f"unknown intrinsic_reward {cfg.intrinsic_reward!r}; valid: {', '.join(INTRINSIC_REWARDS)}")
     if not cfg.task.startswith("dmc/"):
         from cpp_mujoco.affordance.predictor import check_style
 

@@ -64,6 +64,35 @@ def test_intrinsic_reward_vector_reset_mask():
     np.testing.assert_allclose(r.step(np.array([0.4, 0.4])), [0.004, 0.0])
 
 
+def test_potential_intrinsic_reward_sequence_and_reset():
+    r = IntrinsicReward(scale=1.0, kind="potential", gamma=0.5)
+    out = [r(s) for s in (0.2, 0.4, 0.4, 0.1)]
+    # 0 on the first frame, then gamma * s_t - s_{t-1}
+    np.testing.assert_allclose(out, [0.0, 0.5 * 0.4 - 0.2, 0.5 * 0.4 - 0.4, 0.5 * 0.1 - 0.4])
+    r.reset()
+    assert r(0.3) == 0.0                                   # a new episode has no previous frame
+    v = IntrinsicReward(num_envs=2, scale=2.0, kind="potential", gamma=1.0)
+    v.step(np.array([0.1, 0.2]))
+    v.reset(np.array([False, True]))
+    np.testing.assert_allclose(v.step(np.array([0.3, 0.3])), [2.0 * (0.3 - 0.1), 0.0])
+
+
+def test_intrinsic_reward_state_round_trip_and_refusals():
+    r = IntrinsicReward(num_envs=2, scale=1.0, kind="potential")
+    r.step(np.array([0.1, 0.2]))
+    fresh = IntrinsicReward(num_envs=2, scale=1.0, kind="potential")
+    fresh.load_state_dict(r.state_dict())
+    np.testing.assert_allclose(fresh.step(np.array([0.2, 0.2])), r.step(np.array([0.2, 0.2])))
+    with pytest.raises(ValueError, match="'potential', this one is 'gated'"):
+        IntrinsicReward(2).load_state_dict(r.state_dict())
+    old = {"best": np.array([0.3]), "scale": 0.01}         # a checkpoint from before `kind` existed
+    g = IntrinsicReward()
+    g.load_state_dict(old)
+    assert g(0.2) == 0.0 and g(0.4) == pytest.approx(0.004)
+    with pytest.raises(ValueError, match="valid: gated, potential"):
+        IntrinsicReward(kind="dense")
+
+
 # ---- concentration ------------------------------------------------------------------------------
 def test_kurtosis_and_concentration_four_pixels():
     m = np.array([[1.0, 0.0], [0.0, 0.0]])

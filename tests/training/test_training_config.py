@@ -100,7 +100,10 @@ def test_intrinsic_scale_and_label_style_reach_the_affordance_observer():
     cfg = resolve(TrainConfig(preset="debug", agent="dreamerv3", intrinsic_scale=1.0,
                               affordance_labels="zoom"))
     observer = _affordance_observer(cfg, obs_space, labels=False)
-    assert observer.pipe.intrinsic.scale == 1.0
+    assert observer.pipe.intrinsic.scale == 1.0 and observer.pipe.intrinsic.kind == "gated"
+    potential = _affordance_observer(resolve(TrainConfig(preset="debug", agent="cpp", intrinsic_reward="potential")),
+                                     obs_space, labels=True)
+    assert potential.pipe.intrinsic.kind == "potential" and potential.pipe.intrinsic.gamma == 0.997
     assert set(observer.predictor.task_checkpoints) == {"MineIronOre-v0", "HarvestLog-v0"}
     default = _affordance_observer(resolve(TrainConfig(preset="debug", agent="dreamerv3")), obs_space, labels=False)
     assert default.pipe.intrinsic.scale == 0.01 and set(default.predictor.task_checkpoints) == {"MineIronOre-v0"}
@@ -108,6 +111,8 @@ def test_intrinsic_scale_and_label_style_reach_the_affordance_observer():
         resolve(TrainConfig(task="dmc/cartpole-swingup", preset="debug", affordance_labels="zoom"))
     with pytest.raises(ValueError, match="intrinsic_scale must be >= 0"):
         resolve(TrainConfig(preset="debug", intrinsic_scale=-1.0))
+    with pytest.raises(ValueError, match="valid: gated, potential"):
+        resolve(TrainConfig(preset="debug", intrinsic_reward="dense"))
 
 
 def test_pacc_modes_configure_the_cognition_stack():

@@ -28,8 +28,8 @@ def _equal(a, b, path="state") -> None:
 
 
 @pytest.mark.parametrize("agent,flags", [("cpp", []), ("cpp_no_pacc", []), ("cpp_no_dmis", []), ("cpp_no_umpr", []),
-                                         ("cpp", ["--set", "pacc=calibrated"])],
-                         ids=["cpp", "cpp_no_pacc", "cpp_no_dmis", "cpp_no_umpr", "cpp-pacc_calibrated"])
+                                         ("cpp", ["--set", "pacc=calibrated", "--set", "intrinsic_reward=potential"])],
+                         ids=["cpp", "cpp_no_pacc", "cpp_no_dmis", "cpp_no_umpr", "cpp-calibrated-potential"])
 def test_cpp_run(tmp_path, agent, flags):
     from training_helpers import cli, train_args
 
@@ -67,7 +67,9 @@ def test_cpp_run(tmp_path, agent, flags):
         theta = d["theta"][:n].astype(np.float64)
         assert np.isclose(theta[:, None], [0.5, 0.6, 0.7], atol=1e-6).any(1).all()   # θ_base(φ), not modulated
     if flags:
-        assert json.loads((logdir / "config.json").read_text())["pacc"] == "calibrated"
+        saved = json.loads((logdir / "config.json").read_text())
+        assert saved["pacc"] == "calibrated" and saved["intrinsic_reward"] == "potential"
+        assert state["observers"][0]["affordance"]["intrinsic"]["kind"] == "potential"
     elif agent == "cpp":
         _round_trip(state, logdir)
 
