@@ -217,7 +217,7 @@ def plots(results: dict, out: Path) -> list[str]:
     return files
 
 
-def _cm_table(cm) -> str:
+def confusion_table(cm) -> str:
     lines = ["| phase_gt \\ PACC | explore | approach | complete |", "|---|---|---|---|"]
     for name, row in zip(PHASES, cm):
         lines.append(f"| {name} | " + " | ".join(str(v) for v in row) + " |")
@@ -278,7 +278,7 @@ def write_md(rep: dict, path: Path) -> None:
     L.append("")
     for t in S:
         for c, d in S[t].items():
-            L += [f"**{t} / {c}** (rows phase_gt, columns PACC):", "", _cm_table(d["confusion_gt_rows_pacc_cols"]), ""]
+            L += [f"**{t} / {c}** (rows phase_gt, columns PACC):", "", confusion_table(d["confusion_gt_rows_pacc_cols"]), ""]
     L += ["## Why the agreement is not above the constant baseline", "",
           "Progress (Eq. 15) = window mean of r^c = r_ext + s_t over k = 20 steps + max cosine to the episodic memory. "
           "Split per phase_gt (mean over steps, explore/approach/complete):", "",

@@ -33,7 +33,7 @@ from cpp_mujoco.evaluation.evaluate import load_run_agent
 from cpp_mujoco.training.agents import cognition_config
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from cpp_diagnostics import PHASES, _cm_table, rollout, summarise  # noqa: E402
+from cpp_diagnostics import PHASES, confusion_table, rollout, summarise  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
 TASK = "HarvestLog-v0"
@@ -55,7 +55,7 @@ def markdown(report: dict) -> str:
                  f"| {fmt(d['pacc_phase_frac'])} | {fmt(d['phase_gt_frac'])} | {d['stagnant_frac']:.2f} "
                  f"| {fmt(d['progress_reward_term_mean_by_gt'])} | {fmt(d['progress_memory_term_mean_by_gt'])} |")
     for name, d in report["summary"].items():
-        L += ["", f"**{name}** (rows phase_gt, columns PACC):", "", _cm_table(d["confusion_gt_rows_pacc_cols"])]
+        L += ["", f"**{name}** (rows phase_gt, columns PACC):", "", confusion_table(d["confusion_gt_rows_pacc_cols"])]
     L += ["", f"Phases: {', '.join(PHASES)}. The split of Progress (Eq. 15) is the mean over steps of each gt "
           "phase of the reward-window term (mean r^c over k = 20 steps) and the memory term (the rest).", ""]
     return "\n".join(L)
