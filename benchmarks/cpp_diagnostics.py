@@ -324,7 +324,9 @@ def main() -> None:
         results[task], summary[task] = {}, {}
         for cond in CONDITIONS:
             torch.manual_seed(0)
-            agent = build_agent(gym.make(f"cpp_mujoco/{task}"), args.preset)
+            env = gym.make(f"cpp_mujoco/{task}")
+            agent = build_agent(env, args.preset)
+            env.close()
             r = rollout(task, cond, args.episodes, args.max_steps, args.seed, agent, predictor)
             results[task][cond] = r
             summary[task][cond] = summarise(r)

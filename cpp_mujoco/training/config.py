@@ -25,6 +25,7 @@ from typing import Any
 import yaml
 
 from cpp_mujoco.affordance.score import INTRINSIC_REWARDS, INTRINSIC_SCALE
+from cpp_mujoco.cognition.stack import CPP_AGENTS
 
 # The agents, in the paper's order; training/agents.py registers a builder for each.
 ALL_AGENTS = ("dreamerv3", "ls_imagine", "cpp", "cpp_no_pacc", "cpp_no_dmis", "cpp_no_umpr")
@@ -274,7 +275,7 @@ def resolve(cfg: TrainConfig, agent_overrides: dict[str, Any] | None = None) -> 
         raise ValueError(f"affordance_labels picks affordance nets, which dmc tasks do not have ({cfg.task})")
     if cfg.pacc not in PACC_MODES:
         raise ValueError(f"unknown pacc {cfg.pacc!r}; valid: {', '.join(PACC_MODES)}")
-    if cfg.pacc != "paper" and not cfg.agent.startswith("cpp"):
+    if cfg.pacc != "paper" and cfg.agent not in CPP_AGENTS:
         raise ValueError(f"pacc={cfg.pacc!r} configures CPP's phase controller; agent {cfg.agent!r} has none")
     if cfg.task.startswith("dmc/") and cfg.action_repeat is None:
         cfg.action_repeat = 2
