@@ -34,6 +34,7 @@ from cpp_mujoco.training.agents import cognition_config
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from cpp_diagnostics import PHASES, confusion_table, rollout, summarise  # noqa: E402
+from report import command_line, write_report  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
 TASK = "HarvestLog-v0"
@@ -86,15 +87,12 @@ def main(argv: list[str] | None = None) -> None:
         summary[pacc] = summarise(r, cog_cfg.score_range)
         print(pacc, json.dumps({k: summary[pacc][k] for k in ("agreement", "best_constant_rate", "pacc_phase_frac")}),
               f"{time.time() - t0:.0f}s", flush=True)
-    report = {"command": "MUJOCO_GL=egl python " + " ".join(["benchmarks/pacc_calibration.py"] + (argv or sys.argv[1:])),
+    report = {"command": command_line("pacc_calibration.py", argv),
               "agent": f"{run_cfg.agent} checkpoint {ck} (step {manifest.get('step')}, preset {run_cfg.preset})",
               "labels": args.affordance_labels, "episodes": args.episodes, "max_steps": args.max_steps,
               "seed": args.seed, "summary": summary, "wall_s": time.time() - t0}
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.with_suffix(".json").write_text(json.dumps(report, indent=1))
-    out.with_suffix(".md").write_text(markdown(report))
-    print(out.with_suffix(".md").read_text())
+    print(markdown(report))
+    write_report(args.out, report, markdown(report))
 
 
 if __name__ == "__main__":

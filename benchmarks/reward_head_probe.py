@@ -31,6 +31,9 @@ from cpp_mujoco.affordance.predictor import AffordancePredictor
 from cpp_mujoco.affordance.score import IntrinsicReward, affordance_score
 from cpp_mujoco.evaluation.evaluate import evaluation_step, load_run_agent
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from report import command_line, write_report  # noqa: E402
+
 RESULTS = Path(__file__).resolve().parent / "results"
 FIRST_SEED = 30_000                            # apart from training, eval and the other probes' seeds
 
@@ -107,7 +110,7 @@ def markdown(report: dict) -> str:
                  f"| {d['pred_per_episode']:.2f} | {d['real_per_episode']:.2f} | {100 * d['paid_step_frac']:.1f} "
                  f"| {f(d['pred_on_unpaid_steps'])} | {f(d['pred_on_paid_steps'])} | {f(d['real_on_paid_steps'])} "
                  f"| {f(d['corr'])} | {d['farthest_m_median']:.1f} |")
-    L += ["", "head = the intrinsic head's mean on the posterior state of step t; env = the gated reward "
+    L += ["", "head = the intrinsic head's mean on the posterior state of step t; env = the intrinsic reward "
           "step t earned (gated: scale x score at a new episode best, else 0; potential: scale x (gamma s_t - s_{t-1})), "
           "0 on the reset frame as the training observer stores it.", ""]
     return "\n".join(L)
@@ -132,16 +135,13 @@ def main(argv: list[str] | None = None) -> None:
                 for i in range(args.episodes)]
         summary[name] = summarise(rows)
         print(name, json.dumps(summary[name]), f"{time.time() - t0:.0f}s", flush=True)
-    report = {"command": "MUJOCO_GL=egl python " + " ".join(["benchmarks/reward_head_probe.py"] + (argv or sys.argv[1:])),
+    report = {"command": command_line("reward_head_probe.py", argv),
               "checkpoint": str(ck), "step": manifest.get("step"), "intrinsic_scale": cfg.intrinsic_scale,
               "intrinsic_reward": cfg.intrinsic_reward,
               "labels": cfg.affordance_labels, "max_steps": args.max_steps, "summary": summary,
               "wall_s": time.time() - t0}
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.with_suffix(".json").write_text(json.dumps(report, indent=1))
-    out.with_suffix(".md").write_text(markdown(report))
-    print(out.with_suffix(".md").read_text())
+    print(markdown(report))
+    write_report(args.out, report, markdown(report))
 
 
 if __name__ == "__main__":

@@ -18,6 +18,9 @@ import math
 import sys
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from report import command_line, write_report  # noqa: E402
+
 METRICS = ("train/actor/entropy", "cpp/phase_explore", "cpp/phase_approach", "cpp/phase_complete",
            "train/imagined_reward/mean", "affordance/intrinsic_mean")
 
@@ -74,12 +77,9 @@ def main(argv: list[str] | None = None) -> None:
         ax.axis("off")
     axes.flat[0].legend(fontsize=7)
     fig.tight_layout()
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
+    out = write_report(args.out, {"command": command_line("training_traces.py", argv, env=""), "runs": runs})
     fig.savefig(out.with_suffix(".png"), dpi=90)
     plt.close(fig)
-    cmd = "python " + " ".join(["benchmarks/training_traces.py"] + (argv or sys.argv[1:]))
-    out.with_suffix(".json").write_text(json.dumps({"command": cmd, "runs": runs}, indent=1))
     print(out.with_suffix(".png"))
 
 
