@@ -34,6 +34,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 COPIED = ("config.json", "eval.json", "metrics.jsonl")
 SUMMARY = ("success_rate", "steps_to_success", "return")
+ENV_OVERRIDES = ("spawn_distance", "max_episode_steps")  # TrainConfig fields that change the task's env
 
 
 @dataclass(frozen=True)
@@ -119,18 +120,24 @@ class RandomAgent:
         return self.rng.integers(self.n, size=len(obs["is_first"])), state, {}
 
 
-def random_baseline(task: str, episodes: int) -> dict:
-    import gymnasium as gym
+def env_variant(config: dict) -> dict:
+    """The env overrides in a run's saved config that make its task differ from the benchmark's."""
+    return {k: config[k] for k in ENV_OVERRIDES if config.get(k) is not None}
 
-    import cpp_mujoco  # noqa: F401  (registers the tasks)
+
+def random_baseline(config: dict, episodes: int) -> dict:
+    """The random policy on the env a run was trained and evaluated on (its saved config: the task
+    and any spawn or time-limit override), over the same held-out seeds."""
     from cpp_mujoco.evaluation.evaluate import run_episodes, summarize
-    from cpp_mujoco.training.config import canonical_task
-    from cpp_mujoco.training.envs import eval_seeds
+    from cpp_mujoco.training.config import TrainConfig
+    from cpp_mujoco.training.envs import eval_seeds, make_task_env
 
-    env_id = canonical_task(task)
-    n = gym.make(env_id).action_space.n
-    results = run_episodes(RandomAgent(n, seed=0), lambda: gym.make(env_id), eval_seeds(episodes))
-    return {"task": env_id, **summarize(results), "per_episode": results}
+    cfg = TrainConfig.from_dict(config)
+    env = make_task_env(cfg)
+    n = env.action_space.n
+    env.close()
+    results = run_episodes(RandomAgent(n, seed=0), lambda: make_task_env(cfg), eval_seeds(episodes))
+    return {"task": cfg.task, **env_variant(config), **summarize(results), "per_episode": results}
 
 
 def collect(jobs: list[Job], results: list[dict], out: Path, command: str, random_episodes: int) -> str:
@@ -138,7 +145,7 @@ def collect(jobs: list[Job], results: list[dict], out: Path, command: str, rando
     from cpp_mujoco.training.logging import training_throughput
 
     runs_out = out / "runs"
-    rows = []
+    rows, configs = [], {}
     for job in jobs:
         dst = runs_out / job.name
         dst.mkdir(parents=True, exist_ok=True)
@@ -147,12 +154,14 @@ def collect(jobs: list[Job], results: list[dict], out: Path, command: str, rando
         config = json.loads((dst / "config.json").read_text())
         evaluation = json.loads((dst / "eval.json").read_text())
         seconds = next((r["seconds"] for r in results if r["job"]["logdir"] == job.logdir), None)
-        rows.append({"run": job.name, "task": config["task"], "agent": job.agent, "seed": job.seed,
+        variant = env_variant(config)
+        configs.setdefault(json.dumps([config["task"], variant], sort_keys=True), config)
+        rows.append({"run": job.name, "task": config["task"], **variant, "agent": job.agent, "seed": job.seed,
                      "env_steps": evaluation["env_steps"], "eval_episodes": evaluation["protocol"]["episodes"],
                      **{k: evaluation[k] for k in SUMMARY},
                      **training_throughput(dst / "metrics.jsonl", config["prefill"]), "job_seconds": seconds})
     episodes = max(r["eval_episodes"] for r in rows) if random_episodes < 0 else random_episodes
-    baselines = [random_baseline(t, episodes) for t in sorted({r["task"] for r in rows})]
+    baselines = [random_baseline(configs[key], episodes) for key in sorted(configs)]
     (out / "random.json").write_text(json.dumps(baselines, indent=2))
     tables = build_tables([runs_out], out / "tables", source=f"Command: `{command}`")
     (out / "learning.json").write_text(json.dumps({"command": command, "runs": rows,
@@ -166,10 +175,10 @@ def collect(jobs: list[Job], results: list[dict], out: Path, command: str, rando
         md.append(f"| {r['run']} | {r['env_steps']} | {r['eval_episodes']} | {r['success_rate']:.1f} | "
                   f"{r['steps_to_success']:.0f} | {r['return']:.3f} | {r.get('env_steps_per_s', float('nan')):.2f} | "
                   f"{r.get('updates_per_s', float('nan')):.3f} | {wall} |")
-    md += ["", "Uniform random policy on the same held-out seeds:", "",
-           "| task | episodes | success (%) | steps to success |", "|---|---|---|---|"]
-    md += [f"| {b['task']} | {b['episodes']} | {b['success_rate']:.1f} | {b['steps_to_success']:.0f} |"
-           for b in baselines]
+    md += ["", "Uniform random policy on the same held-out seeds (and the runs' env overrides, if any):", "",
+           "| task | env overrides | episodes | success (%) | steps to success |", "|---|---|---|---|---|"]
+    md += [f"| {b['task']} | {', '.join(f'{k}={b[k]}' for k in ENV_OVERRIDES if k in b) or '-'} | {b['episodes']} | "
+           f"{b['success_rate']:.1f} | {b['steps_to_success']:.0f} |" for b in baselines]
     md += ["", "Tables 2-4 and learning curves: [tables/tables.md](tables/tables.md)", ""]
     (out / "learning.md").write_text("\n".join(md))
     return "\n".join(md) + "\n" + tables

@@ -72,6 +72,9 @@ class TrainConfig:
     log_every: int | None = None          # env steps between metric writes
     video_every: int | None = None        # env steps between open-loop prediction PNGs (0: never)
     max_episode_steps: int | None = None  # override the task's time limit (tests, quick checks)
+    spawn_distance: list[float] | None = None  # cpp_mujoco tasks: [min, max] m from the nearest target
+                                          # at spawn, replacing the task's rule (an easier variant for
+                                          # diagnostics; docs/learning.md "Session 6"); default: the task's
     action_repeat: int | None = None      # dmc only (default 2)
     dmc_bins: int = 3                     # dmc only: bins per action dimension (see docs/decisions.md)
     device: str = "auto"                  # auto | cpu | cuda | cuda:N
@@ -273,6 +276,13 @@ def resolve(cfg: TrainConfig, agent_overrides: dict[str, Any] | None = None) -> 
         check_style(cfg.affordance_labels, cfg.task)
     elif cfg.affordance_labels != "reach":
         raise ValueError(f"affordance_labels picks affordance nets, which dmc tasks do not have ({cfg.task})")
+    if cfg.spawn_distance is not None:
+        if cfg.task.startswith("dmc/"):
+            raise ValueError(f"spawn_distance changes where a forager spawns; dmc tasks have none ({cfg.task})")
+        from cpp_mujoco.envs.forage_env import spawn_rule
+
+        rule = spawn_rule(cfg.spawn_distance)
+        cfg.spawn_distance = [rule.min_target_distance, rule.max_target_distance]
     if cfg.pacc not in PACC_MODES:
         raise ValueError(f"unknown pacc {cfg.pacc!r}; valid: {', '.join(PACC_MODES)}")
     if cfg.pacc != "paper" and cfg.agent not in CPP_AGENTS:

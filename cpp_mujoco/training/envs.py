@@ -50,7 +50,9 @@ def make_task_env(cfg: TrainConfig) -> gym.Env:
         return gym.wrappers.TimeLimit(env, limit)
     import cpp_mujoco  # noqa: F401  (registers the tasks)
 
-    kwargs = {} if cfg.max_episode_steps is None else {"max_episode_steps": cfg.max_episode_steps}
+    kwargs: dict = {} if cfg.max_episode_steps is None else {"max_episode_steps": cfg.max_episode_steps}
+    if cfg.spawn_distance is not None:
+        kwargs["spawn_distance"] = tuple(cfg.spawn_distance)
     return gym.make(cfg.task, **kwargs)
 
 
