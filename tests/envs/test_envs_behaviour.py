@@ -94,6 +94,27 @@ def test_sheep_wander(make):
     assert len(set(flock.colour.tolist())) >= 1
 
 
+def test_spawn_distance_replaces_the_tasks_spawn_rule(make):
+    # The task spawns 20-45 m from a trunk; the override puts a trunk 4.6-7 m away (distance from a
+    # point 1 m above the feet, so the eye's distance to the trunk box differs by < 1 m).
+    near = make("cpp_mujoco/HarvestLog-v0", spawn_distance=(4.6, 7.0))
+    task = make("cpp_mujoco/HarvestLog-v0")
+    assert near.unwrapped.task.spawn.max_target_distance == 7.0
+    assert task.unwrapped.task.spawn.min_target_distance == 20.0
+    for seed in range(4):
+        assert 3.6 <= near.reset(seed=seed)[1]["target_distance"] <= 8.0
+        assert task.reset(seed=seed)[1]["target_distance"] >= 19.0
+
+
+@pytest.mark.parametrize("bad, message", [((7.0, 4.6), "0 <= min < max"), ((-1.0, 3.0), "0 <= min < max"),
+                                          ((5.0,), "two numbers"), ("near", "two numbers")])
+def test_bad_spawn_distance_is_refused(bad, message):
+    import gymnasium as gym
+
+    with pytest.raises(ValueError, match=message):
+        gym.make("cpp_mujoco/HarvestLog-v0", spawn_distance=bad)
+
+
 @pytest.mark.slow
 def test_resets_do_not_leak(make):
     import resource

@@ -45,6 +45,8 @@ def test_two_jobs_on_local_ray_are_run_and_collected(tmp_path):
     random = json.loads((out / "random.json").read_text())
     assert [r["task"] for r in random] == ["cpp_mujoco/HarvestLog-v0"] and random[0]["episodes"] == 2
     assert [e["seed"] for e in random[0]["per_episode"]] == [EVAL_SEED_BASE, EVAL_SEED_BASE + 1]
+    # ... on the runs' env: their 50-step time limit, not the task's 1,000.
+    assert random[0]["max_episode_steps"] == 50 and all(e["steps"] <= 50 for e in random[0]["per_episode"])
     assert "| HarvestLog-v0-dreamerv3-1 | 160 |" in (out / "learning.md").read_text()
 
     # Rerunning the sweep resumes: finished runs are not trained again.

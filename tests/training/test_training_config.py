@@ -129,3 +129,21 @@ def test_pacc_modes_configure_the_cognition_stack():
         resolve(TrainConfig(preset="debug", agent="cpp", pacc="tuned"))
     with pytest.raises(ValueError, match="has none"):
         resolve(TrainConfig(preset="debug", agent="dreamerv3", pacc="calibrated"))
+
+
+def test_spawn_distance_reaches_the_env_and_is_validated():
+    from cpp_mujoco.training.envs import make_task_env
+
+    cfg = resolve(TrainConfig(preset="debug", spawn_distance=[5, 8], max_episode_steps=60))
+    assert cfg.spawn_distance == [5.0, 8.0]
+    env = make_task_env(cfg)
+    assert env.unwrapped.task.spawn.min_target_distance == 5.0 and env.spec.max_episode_steps == 60
+    env.close()
+    assert make_task_env(resolve(TrainConfig(preset="debug"))).unwrapped.task.spawn.min_target_distance == 20.0
+    with pytest.raises(ValueError, match="0 <= min < max"):
+        resolve(TrainConfig(preset="debug", spawn_distance=[8, 5]))
+    with pytest.raises(ValueError, match="dmc tasks have none"):
+        resolve(TrainConfig(preset="debug", task="dmc/cartpole-swingup", spawn_distance=[5, 8]))
+    # It changes the task, so a run with another spawn_distance is not resumed.
+    assert config_diff(cfg.to_dict(), {**cfg.to_dict(), "spawn_distance": [4.6, 7.0]}) == [
+        "spawn_distance (saved [5.0, 8.0], now [4.6, 7.0])"]
