@@ -178,6 +178,12 @@ def _check_type(hint: Any, value: Any, path: str) -> Any:
         if isinstance(value, bool):
             return value
         raise ValueError(f"{path}: expected true/false, got {value!r}")
+    if hint in (int, float) and isinstance(value, str):
+        # YAML 1.1 reads exponents without a dot (3e-4, 1e5) as strings.
+        try:
+            value = float(value)
+        except ValueError:
+            pass
     if hint is int:
         if isinstance(value, int) and not isinstance(value, bool):
             return value

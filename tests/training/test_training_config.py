@@ -5,7 +5,7 @@ import json
 import pytest
 
 from cpp_mujoco.cli import main
-from cpp_mujoco.training.config import ALL_AGENTS, TrainConfig, apply_override, config_diff, resolve
+from cpp_mujoco.training.config import ALL_AGENTS, TrainConfig, apply_override, config_diff, parse_value, resolve
 
 
 def run_cli(capsys, *args):
@@ -147,3 +147,17 @@ def test_spawn_distance_reaches_the_env_and_is_validated():
     # It changes the task, so a run with another spawn_distance is not resumed.
     assert config_diff(cfg.to_dict(), {**cfg.to_dict(), "spawn_distance": [4.6, 7.0]}) == [
         "spawn_distance (saved [5.0, 8.0], now [4.6, 7.0])"]
+
+
+def test_exponents_without_a_dot_are_numbers():
+    # YAML 1.1 reads "3e-4" as a string; a number field takes it as the number it spells.
+    cfg, agent = TrainConfig(preset="debug"), {}
+    apply_override(cfg, agent, "steps", parse_value("2e3"))
+    apply_override(cfg, agent, "intrinsic_scale", parse_value("5e-1"))
+    apply_override(cfg, agent, "agent.actor_opt.lr", parse_value("3e-4"))
+    r = resolve(cfg, agent)
+    assert r.steps == 2000 and r.intrinsic_scale == 0.5 and r.agent_config["actor_opt"]["lr"] == 3e-4
+    with pytest.raises(ValueError, match="expected an integer"):
+        apply_override(cfg, agent, "steps", parse_value("2.5e0"))
+    with pytest.raises(ValueError, match="expected a number"):
+        apply_override(cfg, agent, "intrinsic_scale", parse_value("lots"))
