@@ -125,6 +125,11 @@ def env_variant(config: dict) -> dict:
     return {k: config[k] for k in ENV_OVERRIDES if config.get(k) is not None}
 
 
+def overrides(row: dict) -> str:
+    """A result row's env overrides for a table cell ("-": the benchmark's task)."""
+    return ", ".join(f"{k}={row[k]}" for k in ENV_OVERRIDES if k in row) or "-"
+
+
 def random_baseline(config: dict, episodes: int) -> dict:
     """The random policy on the env a run was trained and evaluated on (its saved config: the task
     and any spawn or time-limit override), over the same held-out seeds."""
@@ -168,16 +173,17 @@ def collect(jobs: list[Job], results: list[dict], out: Path, command: str, rando
                                                    "random": [{k: v for k, v in b.items() if k != "per_episode"}
                                                               for b in baselines]}, indent=2))
     md = [f"# Learning benchmark\n\nCommand: `{command}`\n",
-          "| run | env steps | eval episodes | success (%) | steps to success | return | env steps/s | updates/s | wall (min) |",
-          "|---|---|---|---|---|---|---|---|---|"]
+          "| run | env overrides | env steps | eval episodes | success (%) | steps to success | return | env steps/s | "
+          "updates/s | wall (min) |",
+          "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         wall = f"{r['job_seconds'] / 60:.1f}" if r["job_seconds"] else "-"
-        md.append(f"| {r['run']} | {r['env_steps']} | {r['eval_episodes']} | {r['success_rate']:.1f} | "
+        md.append(f"| {r['run']} | {overrides(r)} | {r['env_steps']} | {r['eval_episodes']} | {r['success_rate']:.1f} | "
                   f"{r['steps_to_success']:.0f} | {r['return']:.3f} | {r.get('env_steps_per_s', float('nan')):.2f} | "
                   f"{r.get('updates_per_s', float('nan')):.3f} | {wall} |")
     md += ["", "Uniform random policy on the same held-out seeds (and the runs' env overrides, if any):", "",
            "| task | env overrides | episodes | success (%) | steps to success |", "|---|---|---|---|---|"]
-    md += [f"| {b['task']} | {', '.join(f'{k}={b[k]}' for k in ENV_OVERRIDES if k in b) or '-'} | {b['episodes']} | "
+    md += [f"| {b['task']} | {overrides(b)} | {b['episodes']} | "
            f"{b['success_rate']:.1f} | {b['steps_to_success']:.0f} |" for b in baselines]
     md += ["", "Tables 2-4 and learning curves: [tables/tables.md](tables/tables.md)", ""]
     (out / "learning.md").write_text("\n".join(md))

@@ -47,7 +47,7 @@ def test_two_jobs_on_local_ray_are_run_and_collected(tmp_path):
     assert [e["seed"] for e in random[0]["per_episode"]] == [EVAL_SEED_BASE, EVAL_SEED_BASE + 1]
     # ... on the runs' env: their 50-step time limit, not the task's 1,000.
     assert random[0]["max_episode_steps"] == 50 and all(e["steps"] <= 50 for e in random[0]["per_episode"])
-    assert "| HarvestLog-v0-dreamerv3-1 | 160 |" in (out / "learning.md").read_text()
+    assert "| HarvestLog-v0-dreamerv3-1 | max_episode_steps=50 | 160 |" in (out / "learning.md").read_text()
 
     # Rerunning the sweep resumes: finished runs are not trained again.
     again = sweep(tmp_path)
