@@ -74,7 +74,9 @@ def policies(checkpoints: list[str], holds: list[int], episodes: int, checkpoint
         def make(env, seed, policy=policy):
             policy.reset()
             return policy
-        out.append((f"{Path(path).name}@{manifest.get('step', '?')}", make, checkpoint_episodes))
+        # "<sweep>/<run>@step": the same run name recurs across sweeps (runs/learning*/HarvestLog-v0-cpp-0)
+        name = f"{Path(path).parent.name}/{Path(path).name}@{manifest.get('step', '?')}"
+        out.append((name, make, checkpoint_episodes))
     return out
 
 
@@ -154,6 +156,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--checkpoints", nargs="*", default=[], help="run logdirs whose actor to measure")
     p.add_argument("--checkpoint-episodes", type=int, default=5, help="episodes per checkpoint policy")
     p.add_argument("--max-episode-steps", type=int, default=None, help="override the task's time limit (quick checks)")
+    p.add_argument("--spawn-distance", type=float, nargs=2, default=None, metavar=("MIN", "MAX"),
+                   help="override the task's spawn rule (m to the nearest target), as the run measured did")
     p.add_argument("--affordance-labels", default="reach", choices=sorted(LABEL_STYLES),
                    help="which shipped affordance nets score the frames (training's affordance_labels)")
     p.add_argument("--out", default=str(RESULTS / "exploration"))
@@ -164,7 +168,8 @@ def main(argv: list[str] | None = None) -> None:
         p.error(f"{task}: the probe needs a cpp_mujoco task (it reads target distances and the forager's position)")
     check_style(args.affordance_labels, task)
     predictor = AffordancePredictor.load(labels=args.affordance_labels)
-    env = gym.make(task, **({} if args.max_episode_steps is None else {"max_episode_steps": args.max_episode_steps}))
+    overrides = {"max_episode_steps": args.max_episode_steps, "spawn_distance": args.spawn_distance}
+    env = gym.make(task, **{k: v for k, v in overrides.items() if v is not None})
     summary, oracle_rows = [], []
     for name, make, n in policies(args.checkpoints, args.holds, args.episodes, args.checkpoint_episodes):
         if n == 0:

@@ -30,6 +30,7 @@ import cpp_mujoco  # noqa: F401  (registers the tasks)
 from cpp_mujoco.affordance.predictor import AffordancePredictor
 from cpp_mujoco.affordance.score import IntrinsicReward, affordance_score
 from cpp_mujoco.evaluation.evaluate import evaluation_step, load_run_agent
+from cpp_mujoco.training.envs import make_task_env
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from report import command_line, write_report  # noqa: E402
@@ -42,7 +43,7 @@ def episode(cfg, built, predictor, seed: int, random_actions: bool, max_steps: i
     """Per-step (predicted intrinsic, real gated intrinsic, score) of one episode."""
     agent = built.agent
     evaluators = [o.evaluator(1) for o in built.observers]
-    env = gym.make(cfg.task)
+    env = make_task_env(cfg)                   # the run's env, its spawn and time-limit overrides included
     obs, info = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     gate = IntrinsicReward(1, scale=cfg.intrinsic_scale, kind=cfg.intrinsic_reward,
