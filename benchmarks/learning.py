@@ -168,7 +168,11 @@ def collect(jobs: list[Job], results: list[dict], out: Path, command: str, rando
     episodes = max(r["eval_episodes"] for r in rows) if random_episodes < 0 else random_episodes
     baselines = [random_baseline(configs[key], episodes) for key in sorted(configs)]
     (out / "random.json").write_text(json.dumps(baselines, indent=2))
-    tables = build_tables([runs_out], out / "tables", source=f"Command: `{command}`")
+    source = f"Command: `{command}`"
+    variants = sorted({overrides(r) for r in rows} - {"-"})
+    if variants:  # Tables 2-4 name tasks, not variants: say that these cells are not the benchmark's
+        source += f". **Not the benchmark tasks**: runs with env overrides {'; '.join(variants)}"
+    tables = build_tables([runs_out], out / "tables", source=source)
     (out / "learning.json").write_text(json.dumps({"command": command, "runs": rows,
                                                    "random": [{k: v for k, v in b.items() if k != "per_episode"}
                                                               for b in baselines]}, indent=2))

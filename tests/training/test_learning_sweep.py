@@ -39,6 +39,7 @@ def test_two_jobs_on_local_ray_are_run_and_collected(tmp_path):
         assert not (run / "checkpoints").exists()  # results only, not the run's checkpoints
     # Two seeds of one agent: the table cell is mean ± std; the random baseline ran the same seeds.
     tables = (out / "tables" / "tables.md").read_text()
+    assert "Not the benchmark tasks**: runs with env overrides max_episode_steps=50" in tables
     dreamer = next(line for line in tables.splitlines() if line.startswith("| DreamerV3 |"))
     assert "±" in dreamer
     assert (out / "tables" / "learning_curves.png").stat().st_size > 0
