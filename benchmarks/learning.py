@@ -135,12 +135,10 @@ def random_baseline(config: dict, episodes: int) -> dict:
     and any spawn or time-limit override), over the same held-out seeds."""
     from cpp_mujoco.evaluation.evaluate import run_episodes, summarize
     from cpp_mujoco.training.config import TrainConfig
-    from cpp_mujoco.training.envs import eval_seeds, make_task_env
+    from cpp_mujoco.training.envs import eval_seeds, make_task_env, space_of
 
     cfg = TrainConfig.from_dict(config)
-    env = make_task_env(cfg)
-    n = env.action_space.n
-    env.close()
+    n = space_of(cfg)[1].n
     results = run_episodes(RandomAgent(n, seed=0), lambda: make_task_env(cfg), eval_seeds(episodes))
     return {"task": cfg.task, **env_variant(config), **summarize(results), "per_episode": results}
 

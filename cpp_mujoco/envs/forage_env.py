@@ -48,17 +48,6 @@ def _dist_matches_numpy() -> bool:
 _DIST_IN_PYTHON = _dist_matches_numpy()
 
 
-def spawn_rule(spawn_distance) -> SpawnRule:
-    """A validated :class:`SpawnRule` from ``(min, max)`` metres, 0 <= min < max."""
-    try:
-        lo, hi = (float(v) for v in spawn_distance)
-    except (TypeError, ValueError):
-        raise ValueError(f"spawn_distance must be two numbers (min, max) in metres, got {spawn_distance!r}") from None
-    if not 0.0 <= lo < hi:
-        raise ValueError(f"spawn_distance must satisfy 0 <= min < max, got ({lo}, {hi})")
-    return SpawnRule(min_target_distance=lo, max_target_distance=hi)
-
-
 class ForageEnv(gym.Env):
     """One task of the benchmark. Make it with ``gymnasium.make("cpp_mujoco/HarvestLog-v0")``.
 
@@ -70,8 +59,8 @@ class ForageEnv(gym.Env):
     analysis only) and ``hit`` (block under the crosshair within reach, or "none").
 
     ``spawn_distance=(min, max)`` replaces the task's spawn rule (metres from the forager to the
-    nearest target at spawn): an easier or harder variant of the same task, for diagnostics and
-    curriculum stages. Left out, the task is the benchmark's.
+    nearest target at spawn): an easier or harder variant of the same task, for diagnostics
+    (docs/decisions.md "`spawn_distance`"). Left out, the task is the benchmark's.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
@@ -79,7 +68,7 @@ class ForageEnv(gym.Env):
     def __init__(self, spec: TaskSpec, width: int = 64, height: int = 64, render_mode: str | None = None,
                  render_size: int = 256, spawn_distance: tuple[float, float] | None = None):
         if spawn_distance is not None:
-            spec = dataclasses.replace(spec, spawn=spawn_rule(spawn_distance))
+            spec = dataclasses.replace(spec, spawn=SpawnRule.from_range(spawn_distance))
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
         if not (8 <= width <= 512 and 8 <= height <= 512):

@@ -98,6 +98,17 @@ class SpawnRule:
     min_target_distance: float = 20.0  # no target closer than this at spawn (m)
     max_target_distance: float = 60.0  # some target closer than this at spawn (m)
 
+    @classmethod
+    def from_range(cls, spawn_distance) -> "SpawnRule":
+        """A validated rule from ``(min, max)`` metres, 0 <= min < max (``spawn_distance`` overrides)."""
+        try:
+            lo, hi = (float(v) for v in spawn_distance)
+        except (TypeError, ValueError):
+            raise ValueError(f"spawn_distance must be two numbers (min, max) in metres, got {spawn_distance!r}") from None
+        if not 0.0 <= lo < hi:
+            raise ValueError(f"spawn_distance must satisfy 0 <= min < max, got ({lo}, {hi})")
+        return cls(min_target_distance=lo, max_target_distance=hi)
+
 
 @dataclass(frozen=True)
 class TaskSpec:

@@ -26,6 +26,7 @@ import yaml
 
 from cpp_mujoco.affordance.score import INTRINSIC_REWARDS, INTRINSIC_SCALE
 from cpp_mujoco.cognition.stack import CPP_AGENTS
+from cpp_mujoco.envs.spec import SpawnRule
 
 # The agents, in the paper's order; training/agents.py registers a builder for each.
 ALL_AGENTS = ("dreamerv3", "ls_imagine", "cpp", "cpp_no_pacc", "cpp_no_dmis", "cpp_no_umpr")
@@ -285,9 +286,7 @@ def resolve(cfg: TrainConfig, agent_overrides: dict[str, Any] | None = None) -> 
     if cfg.spawn_distance is not None:
         if cfg.task.startswith("dmc/"):
             raise ValueError(f"spawn_distance changes where a forager spawns; dmc tasks have none ({cfg.task})")
-        from cpp_mujoco.envs.forage_env import spawn_rule
-
-        rule = spawn_rule(cfg.spawn_distance)
+        rule = SpawnRule.from_range(cfg.spawn_distance)
         cfg.spawn_distance = [rule.min_target_distance, rule.max_target_distance]
     if cfg.pacc not in PACC_MODES:
         raise ValueError(f"unknown pacc {cfg.pacc!r}; valid: {', '.join(PACC_MODES)}")
