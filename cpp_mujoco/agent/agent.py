@@ -19,6 +19,7 @@ Training batches (`train`): numpy arrays or tensors of shape (B, T, ...):
 
 from __future__ import annotations
 
+import contextlib
 from typing import Any, Literal, NamedTuple
 
 import gymnasium as gym
@@ -26,14 +27,14 @@ import numpy as np
 import torch
 
 from .behavior import ActorCritic, Trajectory
-from .config import AgentConfig, from_dict, to_dict
+from .config import PRECISIONS, AgentConfig, from_dict, to_dict
 from .optim import Optimizer
 from .rssm import Latent
 from .world_model import WorldModel
 
 Tensor = torch.Tensor
 # Config fields that may differ between a checkpoint and the run that loads it.
-RUNTIME_FIELDS = ("device", "compile")
+RUNTIME_FIELDS = ("device", "compile", "precision")
 
 
 class PolicyState(NamedTuple):
@@ -64,6 +65,8 @@ class Agent:
     the same way produce identical numbers on CPU."""
 
     def __init__(self, obs_space: gym.spaces.Dict, act_space: gym.spaces.Discrete, config: AgentConfig):
+        if config.precision not in PRECISIONS:
+            raise ValueError(f"unknown precision {config.precision!r}; expected one of {PRECISIONS}")
         torch.manual_seed(config.seed)
         self.config = config
         self.device = resolve_device(config.device)
@@ -92,6 +95,13 @@ class Agent:
         self.wm.encoder.compile()
         self.wm.decoder.compile()
 
+    def autocast(self) -> contextlib.AbstractContextManager:
+        """The compute-dtype context of the policy and training passes (AgentConfig.precision). Backward runs
+        outside it, in the dtypes autocast chose for the forward ops."""
+        if self.config.precision == "float32":
+            return contextlib.nullcontext()
+        return torch.autocast(self.device.type, dtype=torch.bfloat16)
+
     # -- data ---------------------------------------------------------------------------------
     def _to_torch(self, data: dict[str, Any]) -> dict[str, Tensor]:
         return {k: torch.as_tensor(v, device=self.device) for k, v in data.items()}
@@ -113,6 +123,11 @@ class Agent:
         info["prior_reward"] (B,), the extrinsic reward head's r̂_t (not the intrinsic head's:
         CPP compares it with the env's reward, Eqs. 19 and 23)."""
         assert mode in ("sample", "mode"), mode
+        with self.autocast():
+            return self._policy(obs, state, mode, predict)
+
+    def _policy(self, obs: dict[str, Any], state: PolicyState | None, mode: str, predict: bool
+                ) -> tuple[np.ndarray, PolicyState, dict[str, Any]]:
         data = self.wm.preprocess(self._to_torch(obs))
         batch = data["is_first"].shape[0]
         wm_cond, ac_cond = data.get("wm_cond"), data.get("ac_cond")
@@ -122,7 +137,7 @@ class Agent:
         latent, prior = self.wm.rssm.obs_step(state.latent, state.action, embed, data["is_first"], wm_cond)
         dist = self.behavior.actor_dist(self.behavior.inputs(latent.feat(), ac_cond))
         action = dist.sample() if mode == "sample" else dist.mode()
-        info: dict[str, Any] = {"embed": embed.cpu().numpy(), "action_probs": dist.probs.cpu().numpy()}
+        info: dict[str, Any] = {"embed": embed.float().cpu().numpy(), "action_probs": dist.probs.cpu().numpy()}
         if predict:
             info["prior_recon"] = self._decode_feat(prior.feat(), wm_cond)
             reward = self.wm.head_dist("reward", self.wm.head_input("reward", prior.feat(), wm_cond))
@@ -143,7 +158,8 @@ class Agent:
     @torch.no_grad()
     def decode(self, latent: Latent, wm_cond: Tensor | None = None) -> dict[str, np.ndarray]:
         """Decoded observations of latents (*L, ...): images (*L, H, W, C) in [0, 1], vectors (*L, D)."""
-        return self._decode_feat(latent.feat(), wm_cond)
+        with self.autocast():
+            return self._decode_feat(latent.feat(), wm_cond)
 
     @torch.no_grad()
     def imagine(self, start: PolicyState | Latent, horizon: int, mode: Literal["sample", "mode"] = "sample",
@@ -172,14 +188,16 @@ class Agent:
 
     def train_world_model(self, data: dict[str, Tensor]) -> tuple[Latent, dict[str, Tensor]]:
         """World-model update on a preprocessed batch; returns the posteriors (B, T) and metrics."""
-        wm_loss, post, metrics = self.wm.loss(data)
+        with self.autocast():
+            wm_loss, post, metrics = self.wm.loss(data)
         metrics["grad_norm/world_model"] = self.wm_opt.step(wm_loss)
         return post, metrics
 
     def train_behavior(self, post: Latent, data: dict[str, Tensor]) -> dict[str, Tensor]:
         """Actor and critic update on imagination started from every posterior state."""
-        traj = self._imagine_for_training(post, data)
-        actor_loss, critic_loss, metrics = self.behavior.loss(traj)
+        with self.autocast():
+            traj = self._imagine_for_training(post, data)
+            actor_loss, critic_loss, metrics = self.behavior.loss(traj)
         metrics["grad_norm/actor"] = self.actor_opt.step(actor_loss)
         metrics["grad_norm/critic"] = self.critic_opt.step(critic_loss)
         self.behavior.update_slow_critic()

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 HeadDist = Literal["twohot", "bernoulli", "symlog_mse", "mse"]
+Precision = Literal["float32", "bfloat16"]
+PRECISIONS: tuple[str, ...] = typing.get_args(Precision)
 
 
 @dataclass(frozen=True)
@@ -131,6 +133,10 @@ class AgentConfig:
     seed: int = 0
     device: str = "auto"  # "auto" picks CUDA when present
     compile: bool = False  # torch.compile the networks (keeps state_dict keys unchanged)
+    # Compute dtype of matmuls and convs: "bfloat16" autocasts them (DreamerV3's compute dtype;
+    # on CPUs with AMX/AVX-512 BF16 several times faster). Parameters, optimiser state, the
+    # recurrent state and every distribution stay float32.
+    precision: Precision = "float32"
     world_model: WorldModelConfig = WorldModelConfig()
     behavior: BehaviorConfig = BehaviorConfig()
     wm_opt: OptimConfig = OptimConfig(lr=1e-4, eps=1e-8, clip=1000.0)

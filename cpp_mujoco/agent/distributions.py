@@ -1,7 +1,10 @@
 """Output distributions of the DreamerV3 recipe.
 
 All distributions take raw network outputs and expose `log_prob(target)` (summed over event
-dimensions), `mean` and `mode()`; the losses are negative log-likelihoods.
+dimensions), `mean` and `mode()`; the losses are negative log-likelihoods. They compute in
+float32 whatever the network's output dtype: under bfloat16 autocast (AgentConfig.precision) only
+the matmuls and convs run in bfloat16, as in DreamerV3, while log-probs, KLs and the 255-bin
+softmaxes keep float32 precision.
 
   symlog(x) = sign(x) ln(1 + |x|),   symexp(y) = sign(y) (exp(|y|) - 1)
 
@@ -16,6 +19,11 @@ import torch
 import torch.nn.functional as F
 
 Tensor = torch.Tensor
+
+
+def full_precision(x: Tensor) -> Tensor:
+    """Half-precision network outputs -> float32; float32 / float64 unchanged."""
+    return x.float() if x.dtype in (torch.bfloat16, torch.float16) else x
 
 
 def symlog(x: Tensor) -> Tensor:
@@ -45,8 +53,8 @@ class TwoHot:
 
     def __init__(self, logits: Tensor, bins: Tensor):
         assert logits.shape[-1] == bins.shape[0], (logits.shape, bins.shape)
-        self.logits, self.bins = logits, bins
-        self.probs = torch.softmax(logits, -1)
+        self.logits, self.bins = full_precision(logits), bins
+        self.probs = torch.softmax(self.logits, -1)
 
     @property
     def mean(self) -> Tensor:
@@ -66,7 +74,7 @@ class OneHotCategorical:
     probability above unimix / K, which bounds KL terms and keeps the actor exploring."""
 
     def __init__(self, logits: Tensor, unimix: float = 0.0):
-        probs = torch.softmax(logits, -1)
+        probs = torch.softmax(full_precision(logits), -1)
         if unimix > 0:
             probs = (1 - unimix) * probs + unimix / probs.shape[-1]
         self.probs = probs
@@ -103,7 +111,7 @@ class Bernoulli:
     """Bernoulli from a logit (..., 1) over a binary target (...)."""
 
     def __init__(self, logits: Tensor):
-        self.logits = logits.squeeze(-1)
+        self.logits = full_precision(logits).squeeze(-1)
 
     @property
     def mean(self) -> Tensor:
@@ -121,7 +129,7 @@ class MSE:
     last `dims` axes. With `symlog`, the prediction lives in symlog space (symlog MSE)."""
 
     def __init__(self, pred: Tensor, dims: int = 1, symlog_space: bool = False):
-        self.pred, self.dims, self.symlog_space = pred, dims, symlog_space
+        self.pred, self.dims, self.symlog_space = full_precision(pred), dims, symlog_space
 
     @property
     def mean(self) -> Tensor:

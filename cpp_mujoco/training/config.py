@@ -36,7 +36,7 @@ TRAIN_PRESETS = ("auto", "debug", "cpu", "paper")
 RUNTIME_FIELDS = ("steps", "logdir", "device", "eval_every", "eval_episodes", "checkpoint_every",
                   "log_every", "video_every", "progress", "vector", "keep_checkpoints", "threads", "view")
 # Agent-core fields that may differ on resume.
-AGENT_RUNTIME_FIELDS = ("device", "compile")
+AGENT_RUNTIME_FIELDS = ("device", "compile", "precision")
 
 # Per-preset defaults for the run-level fields left None.
 PRESET_DEFAULTS: dict[str, dict[str, Any]] = {
@@ -175,6 +175,10 @@ def _check_type(hint: Any, value: Any, path: str) -> Any:
             except ValueError as e:
                 errors.append(str(e))
         raise ValueError(errors[0] if errors else f"{path}: bad value {value!r}")
+    if origin is typing.Literal:
+        if value in typing.get_args(hint):
+            return value
+        raise ValueError(f"{path}: expected one of {', '.join(map(str, typing.get_args(hint)))}, got {value!r}")
     if hint is bool:
         if isinstance(value, bool):
             return value

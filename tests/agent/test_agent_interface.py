@@ -96,6 +96,39 @@ def test_checkpoint_roundtrip_and_compatibility():
     assert clone.train(batch) == expected  # optimiser moments restored too
 
 
+def test_bfloat16_precision_keeps_parameters_and_outputs_float32():
+    torch.set_num_threads(1)
+    obs_space, act_space = spaces()
+    rng = np.random.default_rng(0)
+    fp32 = Agent(obs_space, act_space, preset("debug"))
+    fp32.train(random_batch(rng, obs_space))
+    agent = Agent(obs_space, act_space, dataclasses.replace(preset("debug"), precision="bfloat16"))
+    agent.load_state_dict(fp32.state_dict())  # precision is a runtime field, like the device
+    batch = random_batch(rng, obs_space)
+    with torch.no_grad():
+        data = agent.wm.preprocess(agent._to_torch(batch))
+        with agent.autocast():
+            embed = agent.wm.encode(data)
+            reward = agent.wm.head_dist("reward", embed.new_zeros(B, agent.wm.feat_dim))
+    assert embed.dtype == torch.bfloat16  # the convs did run in bfloat16
+    assert reward.logits.dtype == reward.probs.dtype == torch.float32  # distributions do not
+    metrics = agent.train(batch)
+    assert all(np.isfinite(v) for v in metrics.values())
+    assert all(p.dtype == torch.float32 for p in [*agent.wm.parameters(), *agent.behavior.parameters()])
+    # Same weights, same data: the bfloat16 losses stay close to the float32 ones.
+    fp32.load_state_dict(agent.state_dict())
+    torch.manual_seed(3)
+    low = agent.train(batch)
+    torch.manual_seed(3)
+    full = fp32.train(batch)
+    assert low["loss/recon"] == pytest.approx(full["loss/recon"], rel=0.05)
+    action, state, info = agent.policy(first_obs(batch), None, predict=True)
+    assert action.dtype == np.int64 and info["embed"].dtype == np.float32
+    assert info["prior_reward"].dtype == np.float32 and state.latent.deter.dtype == torch.float32
+    with pytest.raises(ValueError, match="unknown precision 'float16'.*bfloat16"):
+        Agent(obs_space, act_space, dataclasses.replace(preset("debug"), precision="float16"))
+
+
 def run_updates(seed_data: int, updates: int = 20):
     torch.set_num_threads(1)
     obs_space, act_space = spaces()

@@ -6,15 +6,16 @@ import dataclasses
 
 import gymnasium as gym
 import numpy as np
+import pytest
 import torch
 from agent_synthetic import ColourTask, bouncing_square_video, video_batch, video_space
 
 from cpp_mujoco.agent import Agent, AgentConfig, preset
 
 
-def fast_config(wm_lr: float, ac_lr: float) -> AgentConfig:
+def fast_config(wm_lr: float, ac_lr: float, precision: str = "float32") -> AgentConfig:
     cfg = preset("debug")
-    return dataclasses.replace(cfg, wm_opt=dataclasses.replace(cfg.wm_opt, lr=wm_lr),
+    return dataclasses.replace(cfg, precision=precision, wm_opt=dataclasses.replace(cfg.wm_opt, lr=wm_lr),
                                actor_opt=dataclasses.replace(cfg.actor_opt, lr=ac_lr),
                                critic_opt=dataclasses.replace(cfg.critic_opt, lr=ac_lr))
 
@@ -48,10 +49,11 @@ def test_open_loop_video_prediction_beats_copy_last_frame():
     assert model < 0.9 * blank
 
 
-def test_actor_solves_colour_task():
+@pytest.mark.parametrize("precision", ["float32", "bfloat16"])
+def test_actor_solves_colour_task(precision):
     torch.set_num_threads(1)
     env = ColourTask(num_envs=16, n=3, size=16, length=10, seed=0)
-    agent = Agent(env.observation_space, env.action_space, fast_config(wm_lr=3e-3, ac_lr=1e-3))
+    agent = Agent(env.observation_space, env.action_space, fast_config(wm_lr=3e-3, ac_lr=1e-3, precision=precision))
     rng = np.random.default_rng(0)
     replay = env.collect(lambda obs: rng.integers(0, 3, env.num_envs), episodes=8)  # uniform random data
     for _ in range(400):

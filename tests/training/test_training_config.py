@@ -34,6 +34,7 @@ def test_defaults_with_no_flags(capsys):
     (["--set", "stepz=3"], ["unknown config field 'stepz'", "steps"]),
     (["--set", "agent.world_model.rssm.detr=3"], ["agent.world_model.rssm.detr", "deter"]),
     (["--set", "steps=abc"], ["steps: expected an integer"]),
+    (["--set", "agent.precision=float16"], ["agent.precision: expected one of float32, bfloat16", "'float16'"]),
     (["--set", "affordance_labels=blurry"], ["unknown affordance label style 'blurry'", "reach", "zoom"]),
     (["--task", "ShearSheep-v0", "--set", "affordance_labels=zoom"],
      ["no shipped 'zoom'-label affordance net for ShearSheep-v0", "HarvestLog-v0"]),
@@ -66,6 +67,9 @@ def test_config_diff_names_fields_and_ignores_runtime_ones():
     assert any(d.startswith("prefill (saved 200, now 7)") for d in diff)
     assert any(d.startswith("agent_config.world_model.rssm.deter") for d in diff)
     assert not any(d.startswith("steps") for d in diff)  # extending a run is allowed
+    # The compute dtype is a runtime choice, like the device: a run may resume in bfloat16.
+    c = resolve(TrainConfig(preset="debug"), {"precision": "bfloat16"}).to_dict()
+    assert c["agent_config"]["precision"] == "bfloat16" and config_diff(a, c) == []
 
 
 def test_config_saved_before_a_field_existed_means_its_default():
