@@ -1,12 +1,14 @@
-"""Seconds per `agent.train(batch)` for presets, with and without torch.compile.
+"""Seconds per `agent.train(batch)` for presets, with and without torch.compile, in float32 and
+bfloat16 (AgentConfig.precision).
 
-    python benchmarks/agent_update.py [--presets cpu paper] [--threads 2] [--out benchmarks/results]
+    python benchmarks/agent_update.py [--presets cpu paper] [--precisions float32 bfloat16] [--threads 2]
+                                      [--out benchmarks/results] [--name agent_update]
 
 Each case runs in its own process (so a crash, a compile failure or running out of memory is
 recorded instead of ending the benchmark) on random data of the forager's spaces: rgb 64x64x3,
 inventory (8,), Discrete(12), batch batch_size x batch_length of the preset. The first
 `warmup` updates (which include compilation) are timed separately from the next `updates`.
-Writes agent_update.json and agent_update.md.
+Writes <name>.json and <name>.md.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from pathlib import Path
 CASES = {"cpu": (2, 5), "paper": (1, 1)}  # preset -> (warmup, timed updates)
 
 
-def run_case(preset_name: str, compile_: bool, warmup: int, updates: int, threads: int) -> dict:
+def run_case(preset_name: str, compile_: bool, precision: str, warmup: int, updates: int, threads: int) -> dict:
     import dataclasses
 
     import gymnasium as gym
@@ -34,7 +36,7 @@ def run_case(preset_name: str, compile_: bool, warmup: int, updates: int, thread
     from cpp_mujoco.agent import Agent, preset
 
     torch.set_num_threads(threads)
-    cfg = dataclasses.replace(preset(preset_name), device="cpu", compile=compile_)
+    cfg = dataclasses.replace(preset(preset_name), device="cpu", compile=compile_, precision=precision)
     obs_space = gym.spaces.Dict({"rgb": gym.spaces.Box(0, 255, (64, 64, 3), np.uint8),
                                  "inventory": gym.spaces.Box(0, np.inf, (8,), np.float32)})
     agent = Agent(obs_space, gym.spaces.Discrete(12), cfg)
@@ -62,40 +64,43 @@ def run_case(preset_name: str, compile_: bool, warmup: int, updates: int, thread
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--presets", nargs="+", default=list(CASES))
+    parser.add_argument("--precisions", nargs="+", default=["float32", "bfloat16"])
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--timeout", type=float, default=1800, help="seconds per case")
     parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results")
-    parser.add_argument("--case", nargs=3, metavar=("PRESET", "COMPILE", "THREADS"), help=argparse.SUPPRESS)
+    parser.add_argument("--name", default="agent_update", help="output file stem")
+    parser.add_argument("--case", nargs=4, metavar=("PRESET", "COMPILE", "PRECISION", "THREADS"), help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.case:  # child process: one case, JSON on the last stdout line
-        name, compile_, threads = args.case[0], args.case[1] == "1", int(args.case[2])
-        print(json.dumps(run_case(name, compile_, *CASES.get(name, (2, 5)), threads)))
+        name, compile_, precision, threads = args.case[0], args.case[1] == "1", args.case[2], int(args.case[3])
+        print(json.dumps(run_case(name, compile_, precision, *CASES.get(name, (2, 5)), threads)))
         return
 
     import torch
 
     results = []
-    for name in args.presets:
-        for compile_ in (False, True):
-            cmd = [sys.executable, __file__, "--case", name, str(int(compile_)), str(args.threads)]
-            row = {"preset": name, "compile": compile_, "load_before": os.getloadavg()[0]}
-            print(f"running {row} ...", flush=True)
-            try:
-                proc = subprocess.run(cmd, capture_output=True, text=True, timeout=args.timeout)
-                if proc.returncode == 0:
-                    row.update(json.loads(proc.stdout.strip().splitlines()[-1]))
-                else:
-                    row["error"] = f"exit {proc.returncode}: " + proc.stderr.strip()[-1500:]
-            except subprocess.TimeoutExpired:
-                row["error"] = f"timed out after {args.timeout:.0f} s"
-            row["load_after"] = os.getloadavg()[0]
-            print(row, flush=True)
-            results.append(row)
+    cases = [(name, compile_, precision) for name in args.presets for compile_ in (False, True)
+             for precision in args.precisions]
+    for name, compile_, precision in cases:
+        cmd = [sys.executable, __file__, "--case", name, str(int(compile_)), precision, str(args.threads)]
+        row = {"preset": name, "compile": compile_, "precision": precision, "load_before": os.getloadavg()[0]}
+        print(f"running {row} ...", flush=True)
+        try:
+            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=args.timeout)
+            if proc.returncode == 0:
+                row.update(json.loads(proc.stdout.strip().splitlines()[-1]))
+            else:
+                row["error"] = f"exit {proc.returncode}: " + proc.stderr.strip()[-1500:]
+        except subprocess.TimeoutExpired:
+            row["error"] = f"timed out after {args.timeout:.0f} s"
+        row["load_after"] = os.getloadavg()[0]
+        print(row, flush=True)
+        results.append(row)
 
     machine = {"platform": platform.platform(), "processor": platform.processor() or platform.machine(),
                "torch": torch.__version__, "threads": args.threads, "device": "cpu"}
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "agent_update.json").write_text(json.dumps({"machine": machine, "results": results}, indent=2) + "\n")
+    (args.out / f"{args.name}.json").write_text(json.dumps({"machine": machine, "results": results}, indent=2) + "\n")
     command = "python benchmarks/agent_update.py " + " ".join(sys.argv[1:])
     lines = ["# Agent update time", "", f"Command: `{command.strip()}`", "",
              f"Machine: {machine['platform']}, torch {machine['torch']}, CPU, {args.threads} threads.", "",
@@ -103,18 +108,18 @@ def main() -> None:
              "64x64 data; warm-up updates (which include torch.compile's compilation) are excluded.",
              "The machine is shared: the 1-minute load average before/after each case is shown (2 cores;",
              "a load above 2 means other processes competed for the CPU and slowed the case down).", "",
-             "| preset | compile | batch | s / update | min s | warm-up (updates, s) | peak RSS GiB | load | note |",
-             "|---|---|---|---:|---:|---|---:|---|---|"]
+             "| preset | compile | precision | batch | s / update | min s | warm-up (updates, s) | peak RSS GiB | load | note |",
+             "|---|---|---|---|---:|---:|---|---:|---|---|"]
     for r in results:
         load = f"{r['load_before']:.1f} / {r['load_after']:.1f}"
         if "error" in r:
             note = r["error"].replace("\n", " ").replace("|", "/")[-300:]
-            lines.append(f"| {r['preset']} | {r['compile']} | | | | | | {load} | failed: {note} |")
+            lines.append(f"| {r['preset']} | {r['compile']} | {r['precision']} | | | | | | {load} | failed: {note} |")
         else:
-            lines.append(f"| {r['preset']} | {r['compile']} | {r['batch']} | {r['s_per_update']:.2f} | "
+            lines.append(f"| {r['preset']} | {r['compile']} | {r['precision']} | {r['batch']} | {r['s_per_update']:.2f} | "
                          f"{r['min_s']:.2f} | {r['warmup_updates']}, {r['warmup_s']:.1f} | "
                          f"{r['peak_rss_gib']:.1f} | {load} | |")
-    (args.out / "agent_update.md").write_text("\n".join(lines) + "\n")
+    (args.out / f"{args.name}.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
 
