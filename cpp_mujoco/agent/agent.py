@@ -96,8 +96,10 @@ class Agent:
         self.wm.decoder.compile()
 
     def autocast(self) -> contextlib.AbstractContextManager:
-        """The compute-dtype context of the policy and training passes (AgentConfig.precision). Backward runs
-        outside it, in the dtypes autocast chose for the forward ops."""
+        """The compute-dtype context of the update's forward passes (AgentConfig.precision); backward
+        runs outside it, in the dtypes autocast chose for the forward ops. Acting stays float32:
+        at one env per call, casting the weights to bfloat16 on every step costs more than the
+        matmuls save (the policy's share of a training run went from 4.8 % to 12.3 %)."""
         if self.config.precision == "float32":
             return contextlib.nullcontext()
         return torch.autocast(self.device.type, dtype=torch.bfloat16)
@@ -123,11 +125,6 @@ class Agent:
         info["prior_reward"] (B,), the extrinsic reward head's r̂_t (not the intrinsic head's:
         CPP compares it with the env's reward, Eqs. 19 and 23)."""
         assert mode in ("sample", "mode"), mode
-        with self.autocast():
-            return self._policy(obs, state, mode, predict)
-
-    def _policy(self, obs: dict[str, Any], state: PolicyState | None, mode: str, predict: bool
-                ) -> tuple[np.ndarray, PolicyState, dict[str, Any]]:
         data = self.wm.preprocess(self._to_torch(obs))
         batch = data["is_first"].shape[0]
         wm_cond, ac_cond = data.get("wm_cond"), data.get("ac_cond")
@@ -137,7 +134,7 @@ class Agent:
         latent, prior = self.wm.rssm.obs_step(state.latent, state.action, embed, data["is_first"], wm_cond)
         dist = self.behavior.actor_dist(self.behavior.inputs(latent.feat(), ac_cond))
         action = dist.sample() if mode == "sample" else dist.mode()
-        info: dict[str, Any] = {"embed": embed.float().cpu().numpy(), "action_probs": dist.probs.cpu().numpy()}
+        info: dict[str, Any] = {"embed": embed.cpu().numpy(), "action_probs": dist.probs.cpu().numpy()}
         if predict:
             info["prior_recon"] = self._decode_feat(prior.feat(), wm_cond)
             reward = self.wm.head_dist("reward", self.wm.head_input("reward", prior.feat(), wm_cond))
@@ -158,8 +155,7 @@ class Agent:
     @torch.no_grad()
     def decode(self, latent: Latent, wm_cond: Tensor | None = None) -> dict[str, np.ndarray]:
         """Decoded observations of latents (*L, ...): images (*L, H, W, C) in [0, 1], vectors (*L, D)."""
-        with self.autocast():
-            return self._decode_feat(latent.feat(), wm_cond)
+        return self._decode_feat(latent.feat(), wm_cond)
 
     @torch.no_grad()
     def imagine(self, start: PolicyState | Latent, horizon: int, mode: Literal["sample", "mode"] = "sample",
