@@ -113,13 +113,26 @@ class Logger:
 def training_throughput(metrics: str | Path, prefill: int) -> dict[str, float]:
     """A run's env steps/s and updates/s from its metrics.jsonl (rows carry wall-clock time), between
     the first training row after the prefill and the last training row: start-up, prefill and the
-    final evaluation are excluded, periodic evaluations included. {} with fewer than 2 such rows."""
-    rows = [json.loads(line) for line in Path(metrics).read_text().splitlines() if line.strip()]
-    rows = [r for r in rows if r.get("kind") == "train" and r["step"] > prefill and "counters/updates" in r]
-    if len(rows) < 2:
+    final evaluation are excluded, periodic evaluations included. A resumed run is timed per
+    segment (the rows between two `resume` rows), so the time it lay stopped does not count.
+    {} with fewer than 2 such rows in every segment."""
+    segments: list[list[dict]] = [[]]
+    for line in Path(metrics).read_text().splitlines():
+        if not line.strip():
+            continue
+        row = json.loads(line)
+        if row.get("kind") == "resume":
+            segments.append([])
+        elif row.get("kind") == "train" and row["step"] > prefill and "counters/updates" in row:
+            segments[-1].append(row)
+    steps = updates = seconds = 0.0
+    for rows in segments:
+        if len(rows) >= 2:
+            a, b = rows[0], rows[-1]
+            steps += b["step"] - a["step"]
+            updates += b["counters/updates"] - a["counters/updates"]
+            seconds += b["time"] - a["time"]
+    if not seconds:
         return {}
-    a, b = rows[0], rows[-1]
-    dt = b["time"] - a["time"]
-    return {"env_steps_per_s": (b["step"] - a["step"]) / dt,
-            "updates_per_s": (b["counters/updates"] - a["counters/updates"]) / dt,
-            "window_env_steps": b["step"] - a["step"], "window_s": dt}
+    return {"env_steps_per_s": steps / seconds, "updates_per_s": updates / seconds,
+            "window_env_steps": steps, "window_s": seconds}

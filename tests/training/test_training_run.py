@@ -47,3 +47,20 @@ def test_two_async_envs(tmp_path):
     assert replay["data"]["is_first"].shape[0] == 2 and replay["data"]["is_first"][:, 0].all()
     assert int(replay["count"].sum()) == 120 and state["env_episodes"] == [2, 2]  # 60 steps each: 2 episodes started
     assert not (logdir / "eval.json").exists()
+
+
+def test_throughput_of_a_resumed_run_leaves_out_the_stop(tmp_path):
+    from cpp_mujoco.training.logging import training_throughput
+
+    def train(step, updates, time):
+        return {"kind": "train", "step": step, "counters/updates": updates, "time": time}
+
+    rows = [train(100, 0, 0.0), train(200, 10, 10.0), train(300, 20, 20.0),   # 10 steps/s, 1 update/s
+            {"kind": "resume", "step": 200, "time": 5000.0},                  # killed at 300, resumed from 200
+            train(300, 20, 5040.0), train(400, 30, 5080.0)]                   # 2.5 steps/s, 0.25 updates/s
+    path = tmp_path / "metrics.jsonl"
+    path.write_text("\n".join(json.dumps(r) for r in rows) + "\n")
+    result = training_throughput(path, prefill=150)
+    assert result["window_env_steps"] == 200 and result["window_s"] == 50.0
+    assert result["env_steps_per_s"] == 4.0 and result["updates_per_s"] == 0.4
+    assert training_throughput(path, prefill=1000) == {}
