@@ -27,14 +27,12 @@ import numpy as np
 import torch
 
 from .behavior import ActorCritic, Trajectory
-from .config import PRECISIONS, AgentConfig, from_dict, to_dict
+from .config import PRECISIONS, RUNTIME_FIELDS, AgentConfig, from_dict, to_dict
 from .optim import Optimizer
 from .rssm import Latent
 from .world_model import WorldModel
 
 Tensor = torch.Tensor
-# Config fields that may differ between a checkpoint and the run that loads it.
-RUNTIME_FIELDS = ("device", "compile", "precision")
 
 
 class PolicyState(NamedTuple):

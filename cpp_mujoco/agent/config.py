@@ -20,6 +20,9 @@ from typing import Any, Literal
 HeadDist = Literal["twohot", "bernoulli", "symlog_mse", "mse"]
 Precision = Literal["float32", "bfloat16"]
 PRECISIONS: tuple[str, ...] = typing.get_args(Precision)
+# AgentConfig fields that may differ between a checkpoint and the run that loads or resumes it:
+# how the numbers are computed, not what is learned.
+RUNTIME_FIELDS = ("device", "compile", "precision")
 
 
 @dataclass(frozen=True)

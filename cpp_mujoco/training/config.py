@@ -35,8 +35,6 @@ TRAIN_PRESETS = ("auto", "debug", "cpu", "paper")
 # Fields a resumed run may change without being refused (they do not change what is learned).
 RUNTIME_FIELDS = ("steps", "logdir", "device", "eval_every", "eval_episodes", "checkpoint_every",
                   "log_every", "video_every", "progress", "vector", "keep_checkpoints", "threads", "view")
-# Agent-core fields that may differ on resume.
-AGENT_RUNTIME_FIELDS = ("device", "compile", "precision")
 
 # Per-preset defaults for the run-level fields left None.
 PRESET_DEFAULTS: dict[str, dict[str, Any]] = {
@@ -311,6 +309,8 @@ _FIELD_DEFAULTS = {f.name: f.default for f in dataclasses.fields(TrainConfig)
 def config_diff(saved: dict[str, Any], new: dict[str, Any], prefix: str = "") -> list[str]:
     """Dotted paths (with both values) where two resolved config dicts differ in fields that
     matter for learning."""
+    from cpp_mujoco.agent.config import RUNTIME_FIELDS as AGENT_RUNTIME_FIELDS
+
     out = []
     for key in sorted(set(saved) | set(new)):
         path = f"{prefix}{key}"
