@@ -11,6 +11,12 @@ uniform random actions through the same filter) and compares, per step, the intr
 prediction on the posterior state with the gated reward the env step really earned (the run's
 affordance net and `intrinsic_scale`).
 
+It also asks whether the model knows the cut: on every step it records whether a target block is
+under the crosshair within reach (one `attack` there succeeds), the actor's probability of
+`attack`, and the extrinsic reward and continue heads one prior step ahead after `attack` and after
+`noop`. A third driver, the privileged oracle, walks up to a target and attacks it, so its episodes
+hold the on-target states the learned policies rarely reach.
+
 Writes ``benchmarks/results/reward_head_probe.{json,md}`` (or ``--out``).
 """
 
@@ -29,6 +35,9 @@ import torch
 import cpp_mujoco  # noqa: F401  (registers the tasks)
 from cpp_mujoco.affordance.predictor import AffordancePredictor
 from cpp_mujoco.affordance.score import IntrinsicReward, affordance_score
+from cpp_mujoco.envs.forager import ACTIONS
+from cpp_mujoco.envs.oracles import OraclePolicy
+from cpp_mujoco.envs.scene import REACH
 from cpp_mujoco.evaluation.evaluate import evaluation_step, load_run_agent
 from cpp_mujoco.training.envs import make_task_env
 
@@ -37,19 +46,33 @@ from report import command_line, write_report  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
 FIRST_SEED = 30_000                            # apart from training, eval and the other probes' seeds
+ATTACK, NOOP = ACTIONS.index("attack"), ACTIONS.index("noop")
+DRIVERS = {"actor": "actor (mode)", "random": "uniform random actions", "oracle": "oracle"}
 
 
-def episode(cfg, built, predictor, seed: int, random_actions: bool, max_steps: int) -> dict:
-    """Per-step (predicted intrinsic, real gated intrinsic, score) of one episode."""
+@torch.no_grad()
+def one_step_ahead(wm, latent, cond, action: int) -> tuple[float, float]:
+    """(extrinsic reward, continue probability) the model predicts for taking `action` now."""
+    onehot = wm.pad_action(torch.eye(wm.num_actions)[[action]])
+    feat = wm.rssm.img_step(latent, onehot, cond, sample=False).feat()
+    reward = wm.head_dist("reward", wm.head_input("reward", feat, cond)).mean
+    return float(reward[0]), float(wm.continue_prob(feat, cond)[0])
+
+
+def episode(cfg, built, predictor, seed: int, driver: str, max_steps: int) -> dict:
+    """Per-step (predicted intrinsic, real intrinsic, score, cut statistics) of one episode driven
+    by `driver` (one of DRIVERS); the agent filters the observations in every case."""
     agent = built.agent
     evaluators = [o.evaluator(1) for o in built.observers]
     env = make_task_env(cfg)                   # the run's env, its spawn and time-limit overrides included
     obs, info = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
+    oracle = OraclePolicy(env, seed=seed) if driver == "oracle" else None
     gate = IntrinsicReward(1, scale=cfg.intrinsic_scale, kind=cfg.intrinsic_reward,
                            gamma=float(cfg.agent_core_config().behavior.gamma))
     state, first, last_action = None, True, 0
     pred, real, score, moved = [], [], [], []
+    cut = {k: [] for k in ("on_target", "p_attack", "reward_attack", "reward_noop", "cont_attack")}
     start = env.unwrapped.scene.forager.position(env.unwrapped.scene.data)[:2].copy()
     for t in range(max_steps):
         s = float(np.asarray(affordance_score(predictor.predict(obs["rgb"][None], cfg.task))).reshape(-1)[0])
@@ -60,13 +83,20 @@ def episode(cfg, built, predictor, seed: int, random_actions: bool, max_steps: i
         step.update(is_first=np.array([first]), action=np.array([last_action]),
                     reward=np.zeros(1, np.float32), is_terminal=np.zeros(1, bool))
         with torch.no_grad():
-            action, state, _ = evaluation_step(agent, evaluators, step, list(obs), state)
+            action, state, agent_info = evaluation_step(agent, evaluators, step, list(obs), state)
             wm = agent.wm
             feat = state.latent.feat()
             cond = torch.as_tensor(step["wm_cond"], dtype=torch.float32) if "wm_cond" in step else None
             p = float(wm.head_dist("intrinsic", wm.head_input("intrinsic", feat, cond)).mean[0])
-        if random_actions:
-            action = np.array([int(rng.integers(env.action_space.n))])
+            scene = env.unwrapped.scene
+            eye = np.asarray(scene.forager.eye_xyz(scene.data))
+            cut["on_target"].append(scene.ray(eye, scene.forager.view_dir(), cutoff=REACH)[0] == scene.target_block)
+            cut["p_attack"].append(float(agent_info["action_probs"][0, ATTACK]))
+            reward_attack, cont_attack = one_step_ahead(wm, state.latent, cond, ATTACK)
+            cut["reward_attack"].append(reward_attack), cut["cont_attack"].append(cont_attack)
+            cut["reward_noop"].append(one_step_ahead(wm, state.latent, cond, NOOP)[0])
+        if driver != "actor":
+            action = np.array([int(rng.integers(env.action_space.n)) if oracle is None else oracle(obs, info)])
             state = type(state)(state.latent, wm.pad_action(torch.eye(env.action_space.n)[action]))
         pred.append(p), real.append(r), score.append(s)
         first, last_action = False, int(action[0])
@@ -77,7 +107,7 @@ def episode(cfg, built, predictor, seed: int, random_actions: bool, max_steps: i
             break
     env.close()
     return {"seed": seed, "pred": pred, "real": real, "score": score, "farthest_m": max(moved),
-            "success": bool(info.get("success", False))}
+            "success": bool(info.get("success", False)), **cut}
 
 
 def summarise(rows: list[dict]) -> dict:
@@ -93,7 +123,20 @@ def summarise(rows: list[dict]) -> dict:
             "real_on_paid_steps": float(real[paid].mean()) if paid.any() else None,
             "corr": float(np.corrcoef(pred, real)[0, 1]) if pred.std() > 0 and real.std() > 0 else None,
             "farthest_m_median": float(np.median([r["farthest_m"] for r in rows])),
-            "success_rate": float(np.mean([r["success"] for r in rows]))}
+            "success_rate": float(np.mean([r["success"] for r in rows])), "cut": cut_summary(rows)}
+
+
+def cut_summary(rows: list[dict]) -> dict:
+    """Means of the cut statistics over on-target and off-target steps (None where there are none)."""
+    cat = {k: np.concatenate([np.asarray(r[k], float) for r in rows])
+           for k in ("on_target", "p_attack", "reward_attack", "reward_noop", "cont_attack")}
+    on = cat["on_target"].astype(bool)
+    out: dict = {"on_target_steps": int(on.sum())}
+    for where, m in (("on", on), ("off", ~on)):
+        for k in ("p_attack", "reward_attack", "reward_noop", "cont_attack"):
+            out[f"{k}_{where}"] = float(cat[k][m].mean()) if m.any() else None
+    out["cut_predicted_on"] = float((cat["reward_attack"][on] > 0.5).mean()) if on.any() else None
+    return out
 
 
 def markdown(report: dict) -> str:
@@ -113,7 +156,20 @@ def markdown(report: dict) -> str:
                  f"| {f(d['corr'])} | {d['farthest_m_median']:.1f} |")
     L += ["", "head = the intrinsic head's mean on the posterior state of step t; env = the intrinsic reward "
           "step t earned (gated: scale x score at a new episode best, else 0; potential: scale x (gamma s_t - s_{t-1})), "
-          "0 on the reset frame as the training observer stores it.", ""]
+          "0 on the reset frame as the training observer stores it.", "",
+          "## The cut: does the model pay for `attack` on a target, and does the actor take it?", "",
+          "| policy | on-target steps | P(attack) on / off target | reward head after attack, on / off target "
+          "| after noop, on target | continue after attack, on / off target | on-target steps with predicted reward > 0.5 (%) |",
+          "|---|---|---|---|---|---|---|"]
+    for name, d in report["summary"].items():
+        c = d["cut"]
+        pct = "-" if c["cut_predicted_on"] is None else f"{100 * c['cut_predicted_on']:.0f}"
+        L.append(f"| {name} | {c['on_target_steps']} | {f(c['p_attack_on'])} / {f(c['p_attack_off'])} "
+                 f"| {f(c['reward_attack_on'])} / {f(c['reward_attack_off'])} | {f(c['reward_noop_on'])} "
+                 f"| {f(c['cont_attack_on'])} / {f(c['cont_attack_off'])} | {pct} |")
+    L += ["", "On target: a target block under the crosshair within reach, where one `attack` succeeds (the env "
+          "pays 1 and ends the episode). The heads are read one prior step ahead of the filtered state, "
+          "after the named action.", ""]
     return "\n".join(L)
 
 
@@ -122,6 +178,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--checkpoint", required=True, help="a run directory or checkpoint folder with an intrinsic head")
     p.add_argument("--episodes", type=int, default=2)
     p.add_argument("--max-steps", type=int, default=1000)
+    p.add_argument("--drivers", nargs="+", choices=sorted(DRIVERS), default=["actor", "random"],
+                   help="who picks the actions (the agent filters the observations in every case)")
     p.add_argument("--out", default=str(RESULTS / "reward_head_probe"), help="output path without suffix")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
@@ -131,8 +189,9 @@ def main(argv: list[str] | None = None) -> None:
         raise SystemExit(f"{args.checkpoint}: agent {cfg.agent} has no intrinsic-reward head")
     predictor = AffordancePredictor.load(labels=cfg.affordance_labels)
     summary = {}
-    for name, random_actions in (("actor (mode)", False), ("uniform random actions", True)):
-        rows = [episode(cfg, built, predictor, FIRST_SEED + i, random_actions, args.max_steps)
+    for driver in args.drivers:
+        name = DRIVERS[driver]
+        rows = [episode(cfg, built, predictor, FIRST_SEED + i, driver, args.max_steps)
                 for i in range(args.episodes)]
         summary[name] = summarise(rows)
         print(name, json.dumps(summary[name]), f"{time.time() - t0:.0f}s", flush=True)

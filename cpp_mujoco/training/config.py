@@ -64,6 +64,8 @@ class TrainConfig:
     train_ratio: float | None = None      # replayed steps per env step (default: the preset's)
     prefill: int | None = None            # uniform-random env steps before training starts
     replay_capacity: int | None = None    # steps kept in replay (default min(steps, 1e6))
+    rewarded_fraction: float = 0.0        # share of each replay batch drawn around rewarded steps
+                                          # (0: uniform, DreamerV3; docs/decisions.md "`rewarded_fraction`")
     eval_every: int | None = None         # env steps between evaluations (0: never)
     eval_episodes: int | None = None      # episodes per evaluation (held-out seeds)
     checkpoint_every: int | None = None   # env steps between checkpoints
@@ -275,6 +277,8 @@ def resolve(cfg: TrainConfig, agent_overrides: dict[str, Any] | None = None) -> 
     elif cfg.intrinsic and cfg.task.startswith("dmc/"):
         raise ValueError(f"intrinsic=true needs an affordance model, which dmc tasks do not have ({cfg.task}); "
                          f"set intrinsic=false or leave it unset")
+    if not 0.0 <= cfg.rewarded_fraction <= 1.0:
+        raise ValueError(f"rewarded_fraction must be in [0, 1], got {cfg.rewarded_fraction}")
     if not cfg.intrinsic_scale >= 0:
         raise ValueError(f"intrinsic_scale must be >= 0, got {cfg.intrinsic_scale}")
     if cfg.intrinsic_reward not in INTRINSIC_REWARDS:

@@ -124,7 +124,7 @@ class Trainer:
         obs_space = agent_registry.agent_obs_space(self.driver.obs_space, self.observers)
         self.obs_keys = list(self.driver.obs_space.spaces) + [k for o in self.observers for k in o.policy_keys]
         self.replay = Replay(replay_spec(obs_space, self.observers), cfg.replay_capacity, cfg.num_envs,
-                             self.batch_length, seed=cfg.seed)
+                             self.batch_length, seed=cfg.seed, rewarded_fraction=cfg.rewarded_fraction)
         self.resumed_from = None
         if loaded:
             manifest, state, replay_state = loaded

@@ -11,6 +11,11 @@ starts with is_first=True (the driver guarantees it, also after a resume), so a 
 across an episode boundary only where is_first marks it; a window never crosses the ring's seam
 between the newest and the oldest step.
 
+With `rewarded_fraction > 0` that share of every batch is drawn from windows that hold a step with
+a nonzero reward (the rewarded step at a uniform position in the window), the rest uniformly; until
+the first reward arrives the whole batch is uniform. On a sparse task the few successes of early
+training are otherwise in about one batch of twenty (docs/decisions.md "`rewarded_fraction`").
+
 Extensions that label steps after the fact (LS-Imagine's jump labels resolve when later steps
 arrive) keep the flat index `add` returns and write with `set(key, index, value)`.
 """
@@ -32,7 +37,11 @@ BASE_FIELDS: Spec = {
 
 
 class Replay:
-    def __init__(self, spec: Spec, capacity: int, num_envs: int, length: int, seed: int = 0):
+    def __init__(self, spec: Spec, capacity: int, num_envs: int, length: int, seed: int = 0,
+                 rewarded_fraction: float = 0.0):
+        if not 0.0 <= rewarded_fraction <= 1.0:
+            raise ValueError(f"rewarded_fraction must be in [0, 1], got {rewarded_fraction}")
+        self.rewarded_fraction = rewarded_fraction
         self.spec = {k: (tuple(s), np.dtype(d)) for k, (s, d) in spec.items()}
         self.num_envs = num_envs
         self.cap = max(int(np.ceil(capacity / num_envs)), length)  # steps per env stream
@@ -72,17 +81,37 @@ class Replay:
         return bool((self.count >= self.length).any())
 
     def sample(self, batch: int, length: int | None = None) -> dict[str, np.ndarray]:
-        """`batch` windows of `length` consecutive steps, uniformly over all valid windows."""
+        """`batch` windows of `length` consecutive steps: `rewarded_fraction` of them around
+        rewarded steps, the rest uniformly over all valid windows."""
         length = length or self.length
         starts = np.maximum(self.count - length + 1, 0)  # valid window starts per stream
         if starts.sum() == 0:
             raise ValueError(f"replay has no sequence of length {length} yet ({len(self)} steps)")
-        env = self.rng.choice(self.num_envs, size=batch, p=starts / starts.sum())
-        offset = (self.rng.random(batch) * starts[env]).astype(np.int64)
         # Oldest step of a stream: 0 until it wraps, then the write position.
         oldest = np.where(self.count == self.cap, self.pos, 0)
+        rewarded = self._rewarded_windows(int(round(batch * self.rewarded_fraction)), length, oldest)
+        uniform = batch - len(rewarded[0])
+        env = self.rng.choice(self.num_envs, size=uniform, p=starts / starts.sum())
+        offset = (self.rng.random(uniform) * starts[env]).astype(np.int64)
+        env, offset = np.concatenate([env, rewarded[0]]), np.concatenate([offset, rewarded[1]])
         t = (oldest[env, None] + offset[:, None] + np.arange(length)) % self.cap
         return {k: arr[env[:, None], t] for k, arr in self.data.items()}
+
+    def _rewarded_windows(self, n: int, length: int, oldest: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(env, offset from the oldest step) of `n` windows, each holding a step whose reward is
+        nonzero; none while no stream of `length` steps holds one."""
+        none = (np.zeros(0, np.int64), np.zeros(0, np.int64))
+        if n == 0:
+            return none
+        env, pos = np.nonzero(self.data["reward"] != 0)
+        age = (pos - oldest[env]) % self.cap       # position counted from the oldest step
+        keep = (age < self.count[env]) & (self.count[env] >= length)
+        if not keep.any():
+            return none
+        pick = self.rng.integers(int(keep.sum()), size=n)
+        env, age = env[keep][pick], age[keep][pick]
+        offset = np.clip(age - self.rng.integers(length, size=n), 0, self.count[env] - length)
+        return env, offset
 
     def recent(self, env: int, length: int) -> dict[str, np.ndarray]:
         """The newest `length` steps of one stream (1, length, ...)."""

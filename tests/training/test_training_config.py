@@ -153,6 +153,24 @@ def test_spawn_distance_reaches_the_env_and_is_validated():
         "spawn_distance (saved [5.0, 8.0], now [4.6, 7.0])"]
 
 
+def test_rewarded_fraction_reaches_the_replay_and_is_validated(tmp_path):
+    from cpp_mujoco.training.loop import Trainer
+
+    cfg = resolve(TrainConfig(preset="debug", agent="dreamerv3", rewarded_fraction=0.25, steps=100,
+                              logdir=str(tmp_path / "run"), progress=False))
+    trainer = Trainer(cfg)
+    trainer.setup()
+    try:
+        assert trainer.replay.rewarded_fraction == 0.25
+    finally:
+        trainer.close()
+    with pytest.raises(ValueError, match=r"rewarded_fraction must be in \[0, 1\]"):
+        resolve(TrainConfig(preset="debug", rewarded_fraction=-0.1))
+    # It changes what the model learns from, so a run is not resumed with another value.
+    assert config_diff(cfg.to_dict(), {**cfg.to_dict(), "rewarded_fraction": 0.0}) == [
+        "rewarded_fraction (saved 0.25, now 0.0)"]
+
+
 def test_exponents_without_a_dot_are_numbers():
     # YAML 1.1 reads "3e-4" as a string; a number field takes it as the number it spells.
     cfg, agent = TrainConfig(preset="debug"), {}

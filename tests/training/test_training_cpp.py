@@ -29,7 +29,7 @@ def _equal(a, b, path="state") -> None:
 
 @pytest.mark.parametrize("agent,flags", [("cpp", []), ("cpp_no_pacc", []), ("cpp_no_dmis", []), ("cpp_no_umpr", []),
                                          ("cpp", ["--set", "pacc=calibrated", "--set", "intrinsic_reward=potential",
-                                                  "--set", "agent.precision=bfloat16"])],
+                                                  "--set", "agent.precision=bfloat16", "--set", "rewarded_fraction=0.25"])],
                          ids=["cpp", "cpp_no_pacc", "cpp_no_dmis", "cpp_no_umpr", "cpp-calibrated-potential-bfloat16"])
 def test_cpp_run(tmp_path, agent, flags):
     from training_helpers import cli, train_args

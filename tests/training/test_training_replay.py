@@ -59,3 +59,39 @@ def test_sampling_needs_a_full_window():
     assert not replay.can_sample()
     with pytest.raises(ValueError, match="no sequence of length 8"):
         replay.sample(2)
+
+
+
+def rewarded_replay(fraction: float, reward_at: tuple[int, ...]) -> Replay:
+    """Two streams of a wrapped ring (global steps 70-99 kept) with reward 1 at `reward_at` in stream 1."""
+    replay = Replay(SPEC, capacity=60, num_envs=2, length=8, seed=3, rewarded_fraction=fraction)
+    fill(replay, 100, 2)
+    for t in reward_at:
+        replay.data["reward"][1, t % replay.cap] = 1.0
+    return replay
+
+
+@pytest.mark.parametrize("reward_at", [(72,), (99,), (85, 71)])
+def test_rewarded_fraction_puts_that_share_of_windows_around_a_reward(reward_at):
+    # 71 and 72 sit next to the oldest kept step (70), 99 is the newest: windows are clipped to stay valid.
+    replay = rewarded_replay(0.25, reward_at)
+    batch = replay.sample(400)
+    steps, env = batch["obs"][..., 0], batch["obs"][..., 1]
+    assert (np.diff(steps, axis=1) == 1).all() and (env == env[:, :1]).all() and steps.min() >= 70
+    held = (batch["reward"] != 0).any(1)
+    # The last 100 of 400 are drawn around a reward; a uniform window holds one by chance (at most
+    # 16 of the 46 valid windows here), so far fewer of the first 300 do.
+    assert held[300:].all() and (env[300:] == 1).all()
+    assert held[:300].mean() < 0.3
+    # Every valid window (start 70-92) that holds a rewarded step is drawn, and no other.
+    around = {start for start in range(70, 93) if any(start <= t < start + 8 for t in reward_at)}
+    assert set(steps[300:, 0].astype(int)) == around
+
+
+def test_rewarded_fraction_falls_back_to_uniform_and_is_checked():
+    batch = rewarded_replay(1.0, ()).sample(64)      # no reward yet: the whole batch is uniform
+    assert batch["obs"].shape == (64, 8, 2) and not batch["reward"].any()
+    assert (rewarded_replay(0.0, (80,)).sample(400)["reward"] != 0).any(1).mean() < 0.3
+    assert (rewarded_replay(1.0, (80,)).sample(400)["reward"] != 0).any(1).all()
+    with pytest.raises(ValueError, match=r"rewarded_fraction must be in \[0, 1\]"):
+        Replay(SPEC, capacity=60, num_envs=2, length=8, rewarded_fraction=1.5)
