@@ -1,16 +1,12 @@
 """benchmarks/exploration.py: the probe of how far a policy gets and what affordance signal it sees."""
 
-import importlib.util
 import json
 
-from training_helpers import REPO
+from training_helpers import load_benchmark
 
 
 def load_probe():
-    spec = importlib.util.spec_from_file_location("exploration_probe", REPO / "benchmarks" / "exploration.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_benchmark("exploration")
 
 
 def test_hold_random_keeps_each_action_for_hold_steps():
