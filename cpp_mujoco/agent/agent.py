@@ -237,9 +237,10 @@ class Agent:
                 "actor_opt": self.actor_opt.state_dict(), "critic_opt": self.critic_opt.state_dict()}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        """Load a checkpoint; raises ValueError when its config differs (beyond device/compile)."""
+        """Load a checkpoint; raises ValueError, loading nothing, when its config differs beyond
+        the runtime fields and the seed (loaded weights replace what the seed initialised)."""
         saved, mine = to_dict(from_dict(AgentConfig, state["config"])), to_dict(self.config)
-        diff = sorted(k for k in mine if k not in RUNTIME_FIELDS and saved[k] != mine[k])
+        diff = sorted(k for k in mine if k not in (*RUNTIME_FIELDS, "seed") and saved[k] != mine[k])
         if diff:
             raise ValueError(f"checkpoint config differs in {diff}")
         self.wm.load_state_dict(state["world_model"])

@@ -64,6 +64,8 @@ class TrainConfig:
     train_ratio: float | None = None      # replayed steps per env step (default: the preset's)
     prefill: int | None = None            # uniform-random env steps before training starts
     replay_capacity: int | None = None    # steps kept in replay (default min(steps, 1e6))
+    init_from: str | None = None          # a run or checkpoint whose agent (networks, optimisers) this run
+                                          # starts from: a curriculum stage (docs/decisions.md "`init_from`")
     rewarded_fraction: float = 0.0        # share of each replay batch drawn around rewarded steps
                                           # (0: uniform, DreamerV3; docs/decisions.md "`rewarded_fraction`")
     eval_every: int | None = None         # env steps between evaluations (0: never)

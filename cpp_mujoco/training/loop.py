@@ -99,6 +99,26 @@ class Trainer:
                 f"{self.logdir} holds a run with a different config; refusing to resume. Differing "
                 f"fields: {'; '.join(diff)}. Use another --logdir, or rerun with the saved values.")
 
+    def _warm_start(self, source: str) -> Path:
+        """Load the agent of another run's checkpoint (the newest of a run directory, or the one
+        named): networks, optimisers and return normalisers. Replay, counters and the observers'
+        state (cognition memory, feature statistics) start fresh: they belong to the other run's
+        episodes. Refuses another agent or an agent config that differs, before loading anything."""
+        path = Path(source)
+        found = ckpt.latest(path / "checkpoints") if (path / "checkpoints").is_dir() else path
+        if found is None or not (found / "manifest.json").exists():
+            raise FileNotFoundError(f"init_from={source}: no checkpoint there (a run directory with "
+                                    f"checkpoints/, or one checkpoint directory)")
+        manifest, state, _ = ckpt.load(found, with_replay=False)
+        saved_agent = manifest["config"]["agent"]
+        if saved_agent != self.cfg.agent:
+            raise IncompatibleConfig(f"init_from={found} holds a {saved_agent!r} agent; this run trains {self.cfg.agent!r}")
+        try:
+            self.agent.load_state_dict(state["agent"])
+        except ValueError as e:
+            raise IncompatibleConfig(f"init_from={found}: {e}; nothing was loaded") from None
+        return found
+
     def setup(self) -> None:
         cfg = self.cfg
         resume = self._find_resume()
@@ -125,7 +145,9 @@ class Trainer:
         self.obs_keys = list(self.driver.obs_space.spaces) + [k for o in self.observers for k in o.policy_keys]
         self.replay = Replay(replay_spec(obs_space, self.observers), cfg.replay_capacity, cfg.num_envs,
                              self.batch_length, seed=cfg.seed, rewarded_fraction=cfg.rewarded_fraction)
-        self.resumed_from = None
+        self.resumed_from = self.initialised_from = None
+        if not loaded and cfg.init_from:
+            self.initialised_from = str(self._warm_start(cfg.init_from))
         if loaded:
             manifest, state, replay_state = loaded
             self.agent.load_state_dict(state["agent"])
@@ -144,6 +166,9 @@ class Trainer:
             self.logger.message(f"resumed from {resume} at env step {self.counters['env_steps']}, "
                                 f"{self.counters['updates']} updates")
             self.logger.write(self.counters["env_steps"], {"resumed_from": str(resume)}, kind="resume")
+        elif self.initialised_from:
+            self.logger.message(f"agent initialised from {self.initialised_from}")
+            self.logger.write(0, {"initialised_from": self.initialised_from}, kind="init")
         self._eval_envs: list[gym.Env] | None = None
 
     # -- checkpoints --------------------------------------------------------------------------

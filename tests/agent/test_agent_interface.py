@@ -83,9 +83,18 @@ def test_checkpoint_roundtrip_and_compatibility():
     buffer.seek(0)
     state = torch.load(buffer)
     assert float(agent.behavior.normalizer.ema.abs().sum()) > 0
-    other = Agent(obs_space, act_space, dataclasses.replace(preset("debug"), seed=1, compile=False))
-    with pytest.raises(ValueError, match="seed"):
+    debug = preset("debug")
+    wider = dataclasses.replace(debug, world_model=dataclasses.replace(
+        debug.world_model, rssm=dataclasses.replace(debug.world_model.rssm, deter=96)))
+    other = Agent(obs_space, act_space, wider)
+    before = {k: v.clone() for k, v in other.wm.state_dict().items()}
+    with pytest.raises(ValueError, match="world_model"):
         other.load_state_dict(state)
+    assert all(torch.equal(before[k], v) for k, v in other.wm.state_dict().items()), "nothing may be loaded"
+    # The seed only picks the initial weights, which a checkpoint replaces (init_from of another seed).
+    reseeded = Agent(obs_space, act_space, dataclasses.replace(debug, seed=1))
+    reseeded.load_state_dict(state)
+    torch.testing.assert_close(reseeded.wm.state_dict(), agent.wm.state_dict())
     clone = Agent(obs_space, act_space, preset("debug"))
     clone.load_state_dict(state)
     torch.testing.assert_close(clone.behavior.normalizer.ema, agent.behavior.normalizer.ema)

@@ -1,0 +1,62 @@
+"""init_from: a run that starts its agent from another run's checkpoint (a curriculum stage)."""
+
+import json
+
+import pytest
+import torch
+from training_helpers import TINY
+
+from cpp_mujoco.cli import build_parser, train_config_from_args
+from cpp_mujoco.training import checkpoint as ckpt
+from cpp_mujoco.training.loop import IncompatibleConfig, Trainer
+
+
+def trainer(logdir, *extra: str) -> Trainer:
+    args = build_parser().parse_args(["train", *TINY, "--steps", "120", "--logdir", str(logdir), "--no-progress", *extra])
+    return Trainer(train_config_from_args(args))
+
+
+def test_init_from_loads_the_agent_and_starts_everything_else_fresh(tiny_run, tmp_path):
+    source = tiny_run[0]
+    newest = ckpt.latest(source / "checkpoints")
+    saved = ckpt.load(newest, with_replay=False)[1]["agent"]
+    # Another task variant and seed: what a curriculum stage changes.
+    t = trainer(tmp_path / "stage2", "--seed", "3", "--set", f"init_from={source}", "--set", "spawn_distance=[4.6, 7.0]")
+    t.setup()
+    try:
+        assert t.initialised_from == str(newest) and t.resumed_from is None
+        for key, value in t.agent.state_dict()["world_model"].items():
+            torch.testing.assert_close(value, saved["world_model"][key])
+        assert len(t.replay) == 0 and t.counters["env_steps"] == 0 and t.counters["updates"] == 0
+    finally:
+        t.close()
+    rows = [json.loads(line) for line in (tmp_path / "stage2" / "metrics.jsonl").read_text().splitlines()]
+    assert {"kind": "init", "initialised_from": str(newest)}.items() <= rows[0].items()
+    # A named checkpoint directory works too, and a run that resumes its own checkpoint ignores init_from.
+    named = trainer(tmp_path / "named", "--set", f"init_from={newest}")
+    named.setup()
+    assert named.initialised_from == str(newest)
+    named.close()
+
+
+def test_init_from_refuses_another_agent_or_config_and_a_missing_checkpoint(tiny_run, tmp_path):
+    source = tiny_run[0]
+    with pytest.raises(IncompatibleConfig, match="holds a 'dreamerv3' agent; this run trains 'cpp'"):
+        trainer(tmp_path / "a", "--agent", "cpp", "--set", f"init_from={source}").setup()
+    other = trainer(tmp_path / "b", "--set", f"init_from={source}", "--set", "agent.world_model.rssm.deter=96")
+    with pytest.raises(IncompatibleConfig, match=r"differs in \['world_model'\]; nothing was loaded"):
+        other.setup()
+    with pytest.raises(FileNotFoundError, match="no checkpoint there"):
+        trainer(tmp_path / "c", "--set", f"init_from={tmp_path / 'nowhere'}").setup()
+
+
+def test_a_resumed_stage_continues_from_its_own_checkpoint(tiny_run, tmp_path):
+    from training_helpers import cli, train_args
+
+    logdir = tmp_path / "stage2"
+    extra = ["--set", f"init_from={tiny_run[0]}"]
+    first = cli(train_args(logdir, steps=160, extra=extra))
+    assert first.returncode == 0, first.stdout + first.stderr
+    again = cli(train_args(logdir, steps=240, extra=extra))
+    assert again.returncode == 0, again.stdout + again.stderr
+    assert "resumed from" in again.stdout and "initialised from" not in again.stdout
