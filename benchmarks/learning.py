@@ -55,11 +55,23 @@ class Job:
                 "--steps", str(self.steps), "--logdir", self.logdir, "--no-progress", *self.extra]
 
 
+def job_args(extra: list[str], task: str, agent: str, seed: int) -> tuple[str, ...]:
+    """The extra train arguments of one job: `{task}`, `{agent}` and `{seed}` filled in (e.g. a
+    curriculum stage's `--set init_from=runs/near/{task}-{agent}-{seed}`)."""
+    fields = {"{task}": task, "{agent}": agent, "{seed}": str(seed)}
+    out = []
+    for arg in extra:
+        for key, value in fields.items():
+            arg = arg.replace(key, value)
+        out.append(arg)
+    return tuple(out)
+
+
 def make_jobs(tasks: list[str], agents: list[str], seeds: list[int], steps: int, runs: Path,
               extra: list[str]) -> list[Job]:
     # Seed-major order: Ray starts jobs in submission order, so a sweep cut short still has one
     # seed of every (task, agent) cell before any second seed.
-    return [Job(task, agent, seed, steps, str(runs / f"{task}-{agent}-{seed}"), tuple(extra))
+    return [Job(task, agent, seed, steps, str(runs / f"{task}-{agent}-{seed}"), job_args(extra, task, agent, seed))
             for seed in seeds for task in tasks for agent in agents]
 
 
@@ -162,7 +174,8 @@ def collect(jobs: list[Job], results: list[dict], out: Path, command: str, rando
         rows.append({"run": job.name, "task": config["task"], **variant, "agent": job.agent, "seed": job.seed,
                      "env_steps": evaluation["env_steps"], "eval_episodes": evaluation["protocol"]["episodes"],
                      **{k: evaluation[k] for k in SUMMARY},
-                     **training_throughput(dst / "metrics.jsonl", config["prefill"]), "job_seconds": seconds})
+                     **training_throughput(dst / "metrics.jsonl", config["prefill"]), "job_seconds": seconds,
+                     "init_from": config.get("init_from")})
     episodes = max(r["eval_episodes"] for r in rows) if random_episodes < 0 else random_episodes
     baselines = [random_baseline(configs[key], episodes) for key in sorted(configs)]
     (out / "random.json").write_text(json.dumps(baselines, indent=2))
@@ -170,19 +183,21 @@ def collect(jobs: list[Job], results: list[dict], out: Path, command: str, rando
     variants = sorted({overrides(r) for r in rows} - {"-"})
     if variants:  # Tables 2-4 name tasks, not variants: say that these cells are not the benchmark's
         source += f". **Not the benchmark tasks**: runs with env overrides {'; '.join(variants)}"
+    if any(r["init_from"] for r in rows):  # nor the benchmark's from-scratch protocol
+        source += ". **Curriculum runs**: agents initialised from other runs (learning.md names them)"
     tables = build_tables([runs_out], out / "tables", source=source)
     (out / "learning.json").write_text(json.dumps({"command": command, "runs": rows,
                                                    "random": [{k: v for k, v in b.items() if k != "per_episode"}
                                                               for b in baselines]}, indent=2))
     md = [f"# Learning benchmark\n\nCommand: `{command}`\n",
           "| run | env overrides | env steps | eval episodes | success (%) | steps to success | return | env steps/s | "
-          "updates/s | wall (min) |",
-          "|---|---|---|---|---|---|---|---|---|---|"]
+          "updates/s | wall (min) | initialised from |",
+          "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         wall = f"{r['job_seconds'] / 60:.1f}" if r["job_seconds"] else "-"
         md.append(f"| {r['run']} | {overrides(r)} | {r['env_steps']} | {r['eval_episodes']} | {r['success_rate']:.1f} | "
                   f"{r['steps_to_success']:.0f} | {r['return']:.3f} | {r.get('env_steps_per_s', float('nan')):.2f} | "
-                  f"{r.get('updates_per_s', float('nan')):.3f} | {wall} |")
+                  f"{r.get('updates_per_s', float('nan')):.3f} | {wall} | {r['init_from'] or '-'} |")
     md += ["", "Uniform random policy on the same held-out seeds (and the runs' env overrides, if any):", "",
            "| task | env overrides | episodes | success (%) | steps to success |", "|---|---|---|---|---|"]
     md += [f"| {b['task']} | {overrides(b)} | {b['episodes']} | "

@@ -55,3 +55,15 @@ def test_two_jobs_on_local_ray_are_run_and_collected(tmp_path):
     assert again.returncode == 0, again.stdout[-3000:] + again.stderr[-3000:]
     log = (tmp_path / "runs" / "HarvestLog-v0-dreamerv3-0" / "train.log").read_text()
     assert "is complete" in log
+
+
+def test_extra_train_arguments_name_each_job():
+    from pathlib import Path
+
+    from training_helpers import load_benchmark
+
+    learning = load_benchmark("learning")
+    jobs = learning.make_jobs(["HarvestLog-v0"], ["cpp"], [0, 1], 100, Path("runs/stage2"),
+                              ["--set", "init_from=runs/near/{task}-{agent}-{seed}", "--set", "spawn_distance=[4.6, 7.0]"])
+    assert [j.extra for j in jobs] == [("--set", f"init_from=runs/near/HarvestLog-v0-cpp-{s}", "--set",
+                                        "spawn_distance=[4.6, 7.0]") for s in (0, 1)]

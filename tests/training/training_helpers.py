@@ -39,5 +39,6 @@ def load_benchmark(name: str):
     """The module of `benchmarks/<name>.py` (benchmarks are scripts, not a package)."""
     spec = importlib.util.spec_from_file_location(f"benchmark_{name}", REPO / "benchmarks" / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module          # dataclasses look their module up there
     spec.loader.exec_module(module)
     return module
