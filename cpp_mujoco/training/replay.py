@@ -14,7 +14,11 @@ between the newest and the oldest step.
 With `rewarded_fraction > 0` that share of every batch is drawn from windows that hold a step with
 a nonzero reward (the rewarded step at a uniform position in the window), the rest uniformly; until
 the first reward arrives the whole batch is uniform. On a sparse task the few successes of early
-training are otherwise in about one batch of twenty (docs/decisions.md "`rewarded_fraction`").
+training are otherwise in about one batch of twenty. The batch then also holds "loss_mask" (B, T),
+importance weights uniform / mixture sampling probability of each window (self-normalised by the
+world model's masked means), so that the model's losses stay those of uniform replay: unweighted,
+the reward head learns the oversampled reward rate as a positive reward on every step
+(docs/decisions.md "`rewarded_fraction`").
 
 Extensions that label steps after the fact (LS-Imagine's jump labels resolve when later steps
 arrive) keep the flat index `add` returns and write with `set(key, index, value)`.
@@ -95,12 +99,29 @@ class Replay:
         offset = (self.rng.random(uniform) * starts[env]).astype(np.int64)
         env, offset = np.concatenate([env, rewarded[0]]), np.concatenate([offset, rewarded[1]])
         t = (oldest[env, None] + offset[:, None] + np.arange(length)) % self.cap
-        return {k: arr[env[:, None], t] for k, arr in self.data.items()}
+        out = {k: arr[env[:, None], t] for k, arr in self.data.items()}
+        if self.rewarded_fraction > 0:
+            out["loss_mask"] = self._importance_weights(out["reward"], len(rewarded[0]) / batch, int(starts.sum()),
+                                                        rewarded[2])
+        return out
 
-    def _rewarded_windows(self, n: int, length: int, oldest: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    @staticmethod
+    def _importance_weights(reward: np.ndarray, fraction: float, windows: int, rewarded_steps: int) -> np.ndarray:
+        """(B, T) weights u / q of each window: u = 1 / windows (uniform), q = (1 - fraction) u +
+        fraction m / (rewarded_steps * T) for a window holding m rewarded steps (each picked with
+        probability 1 / rewarded_steps, then one of T positions; the clipping at a stream's ends is
+        neglected). Scaled to mean 1 over the batch."""
+        length = reward.shape[1]
+        held = (reward != 0).sum(1)
+        q = (1.0 - fraction) / windows + fraction * held / (max(rewarded_steps, 1) * length)
+        w = (1.0 / windows) / q
+        return np.repeat((w / w.mean()).astype(np.float32)[:, None], length, 1)
+
+    def _rewarded_windows(self, n: int, length: int, oldest: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
         """(env, offset from the oldest step) of `n` windows, each holding a step whose reward is
-        nonzero; none while no stream of `length` steps holds one."""
-        none = (np.zeros(0, np.int64), np.zeros(0, np.int64))
+        nonzero, and how many such steps there are to pick from; none while no stream of `length`
+        steps holds one."""
+        none = (np.zeros(0, np.int64), np.zeros(0, np.int64), 0)
         if n == 0:
             return none
         env, pos = np.nonzero(self.data["reward"] != 0)
@@ -111,7 +132,7 @@ class Replay:
         pick = self.rng.integers(int(keep.sum()), size=n)
         env, age = env[keep][pick], age[keep][pick]
         offset = np.clip(age - self.rng.integers(length, size=n), 0, self.count[env] - length)
-        return env, offset
+        return env, offset, int(keep.sum())
 
     def recent(self, env: int, length: int) -> dict[str, np.ndarray]:
         """The newest `length` steps of one stream (1, length, ...)."""

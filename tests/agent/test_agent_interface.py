@@ -188,3 +188,26 @@ def test_parameter_counts_per_preset():
     paper = counts["paper"]
     assert paper["total"] == paper["world_model"] + paper["actor"] + paper["critic"]
     assert 1.5e8 < paper["total"] < 3e8  # DreamerV3 ~200M (XL-like) sizes
+
+
+def test_loss_mask_weights_are_self_normalised_importance_weights():
+    # The replay's rewarded_fraction hands per-window weights as "loss_mask": scaling them all
+    # leaves the world-model loss unchanged, reweighting windows changes it.
+    torch.set_num_threads(1)
+    obs_space, act_space = spaces()
+    agent = Agent(obs_space, act_space, preset("debug"))
+    batch = random_batch(np.random.default_rng(0), obs_space)
+
+    def loss(mask):
+        torch.manual_seed(0)
+        extra = {} if mask is None else {"loss_mask": np.repeat(np.asarray(mask, np.float32)[:, None], T, 1)}
+        with torch.no_grad():
+            return agent.wm.loss(agent.wm.preprocess(agent._to_torch({**batch, **extra})))[2]
+
+    plain, doubled, tilted = loss(None), loss([2.0] * B), loss([4.0] + [0.1] * (B - 1))
+    for key in ("loss/reward", "loss/cont", "loss/recon", "loss/kl", "loss/world_model"):
+        torch.testing.assert_close(plain[key], doubled[key])
+    for key in ("loss/cont", "loss/recon", "loss/world_model"):  # (the zero-initialised reward head's loss is log 255 anywhere)
+        assert not torch.isclose(plain[key], tilted[key])
+    metrics = agent.train({**batch, "loss_mask": np.full((B, T), 0.5, np.float32)})
+    assert np.isfinite(metrics["loss/world_model"])

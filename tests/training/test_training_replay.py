@@ -88,9 +88,25 @@ def test_rewarded_fraction_puts_that_share_of_windows_around_a_reward(reward_at)
     assert set(steps[300:, 0].astype(int)) == around
 
 
+def test_rewarded_windows_carry_importance_weights_that_undo_the_oversampling():
+    replay = rewarded_replay(0.25, (85,))
+    held, weighted = [], []
+    for _ in range(20):
+        batch = replay.sample(400)
+        w = batch["loss_mask"]
+        assert w.shape == (400, 8) and (w == w[:, :1]).all() and np.isclose(w.mean(), 1.0)
+        has = (batch["reward"] != 0).any(1)
+        held.append(has.mean())
+        weighted.append((w[:, 0] * has).sum() / w[:, 0].sum())
+    # Uniform replay: 8 of the 46 valid windows hold step 85. Oversampled: far more; weighted: back to 8/46.
+    assert np.mean(held) > 0.3
+    assert abs(np.mean(weighted) - 8 / 46) < 0.02
+    assert "loss_mask" not in rewarded_replay(0.0, (85,)).sample(4)   # uniform replay: no weights
+
+
 def test_rewarded_fraction_falls_back_to_uniform_and_is_checked():
     batch = rewarded_replay(1.0, ()).sample(64)      # no reward yet: the whole batch is uniform
-    assert batch["obs"].shape == (64, 8, 2) and not batch["reward"].any()
+    assert batch["obs"].shape == (64, 8, 2) and not batch["reward"].any() and (batch["loss_mask"] == 1).all()
     assert (rewarded_replay(0.0, (80,)).sample(400)["reward"] != 0).any(1).mean() < 0.3
     assert (rewarded_replay(1.0, (80,)).sample(400)["reward"] != 0).any(1).all()
     with pytest.raises(ValueError, match=r"rewarded_fraction must be in \[0, 1\]"):
