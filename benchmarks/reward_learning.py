@@ -6,9 +6,10 @@ From one checkpoint (agent and replay), continue the world-model update alone fo
 updates, once per sampling mode, each from the same weights and optimiser state:
 
   uniform      DreamerV3's replay (rewarded_fraction 0),
-  oversampled  `--fraction` of every batch drawn around rewarded steps, the batch unweighted,
-  weighted     the same windows with their importance weights as loss_mask (what
-               `--set rewarded_fraction` trains with).
+  oversampled  `--fraction` of every batch drawn around rewarded steps, the batch unweighted
+               (rewarded_beta 0),
+  weighted     the same windows with their importance weights as loss_mask (rewarded_beta 1,
+               the default of `--set rewarded_fraction`).
 
 Every `--every` updates it reads the reward head (posterior mean) on the replay's own rewarded
 steps, and on every other step of the same windows and of a fixed uniform sample: a head that has
@@ -39,7 +40,7 @@ RESULTS = Path(__file__).resolve().parent / "results"
 MODES = ("uniform", "oversampled", "weighted")
 
 
-def load_replay(checkpoint: Path, length: int, fraction: float, seed: int) -> Replay:
+def load_replay(checkpoint: Path, length: int, fraction: float, seed: int, beta: float = 1.0) -> Replay:
     """The checkpoint's replay, sampling with `fraction` of each batch around rewarded steps."""
     state = ckpt.load(checkpoint)[2]
     if state is None:
@@ -47,7 +48,8 @@ def load_replay(checkpoint: Path, length: int, fraction: float, seed: int) -> Re
     data = state["data"]
     num_envs = next(iter(data.values())).shape[0]
     spec = {k: (v.shape[2:], v.dtype) for k, v in data.items()}
-    replay = Replay(spec, int(state["cap"]) * num_envs, num_envs, length, seed=seed, rewarded_fraction=fraction)
+    replay = Replay(spec, int(state["cap"]) * num_envs, num_envs, length, seed=seed, rewarded_fraction=fraction,
+                    rewarded_beta=beta)
     replay.load_state_dict(state)
     return replay
 
@@ -89,7 +91,8 @@ def run_mode(checkpoint: Path, mode: str, args) -> list[dict]:
     cfg, built, _, _ = load_run_agent(checkpoint)
     agent = built.agent
     acfg = agent.config
-    replay = load_replay(checkpoint, acfg.batch_length, 0.0 if mode == "uniform" else args.fraction, args.seed)
+    replay = load_replay(checkpoint, acfg.batch_length, 0.0 if mode == "uniform" else args.fraction, args.seed,
+                         beta=0.0 if mode == "oversampled" else 1.0)
     batch, rewarded = probe_batch(replay, acfg.batch_length, args.probe_windows, args.seed + 1)
     if not rewarded.any():
         raise SystemExit(f"{checkpoint}: its replay holds no rewarded step, so there is no reward to learn")
@@ -101,10 +104,7 @@ def run_mode(checkpoint: Path, mode: str, args) -> list[dict]:
             print(mode, rows[-1], flush=True)
         if update == args.updates:
             break
-        sample = replay.sample(acfg.batch_size)
-        if mode == "oversampled":
-            sample.pop("loss_mask")
-        agent.train_world_model(agent.wm.preprocess(agent._to_torch(sample)))
+        agent.train_world_model(agent.wm.preprocess(agent._to_torch(replay.sample(acfg.batch_size))))
     return rows
 
 

@@ -68,6 +68,8 @@ class TrainConfig:
                                           # starts from: a curriculum stage (docs/decisions.md "`init_from`")
     rewarded_fraction: float = 0.0        # share of each replay batch drawn around rewarded steps
                                           # (0: uniform, DreamerV3; docs/decisions.md "`rewarded_fraction`")
+    rewarded_beta: float = 1.0            # importance-weight exponent for those batches (1: the world
+                                          # model's losses stay those of uniform replay; 0: unweighted)
     eval_every: int | None = None         # env steps between evaluations (0: never)
     eval_episodes: int | None = None      # episodes per evaluation (held-out seeds)
     checkpoint_every: int | None = None   # env steps between checkpoints
@@ -279,8 +281,9 @@ def resolve(cfg: TrainConfig, agent_overrides: dict[str, Any] | None = None) -> 
     elif cfg.intrinsic and cfg.task.startswith("dmc/"):
         raise ValueError(f"intrinsic=true needs an affordance model, which dmc tasks do not have ({cfg.task}); "
                          f"set intrinsic=false or leave it unset")
-    if not 0.0 <= cfg.rewarded_fraction <= 1.0:
-        raise ValueError(f"rewarded_fraction must be in [0, 1], got {cfg.rewarded_fraction}")
+    for name in ("rewarded_fraction", "rewarded_beta"):
+        if not 0.0 <= getattr(cfg, name) <= 1.0:
+            raise ValueError(f"{name} must be in [0, 1], got {getattr(cfg, name)}")
     if not cfg.intrinsic_scale >= 0:
         raise ValueError(f"intrinsic_scale must be >= 0, got {cfg.intrinsic_scale}")
     if cfg.intrinsic_reward not in INTRINSIC_REWARDS:

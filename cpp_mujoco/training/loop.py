@@ -144,7 +144,8 @@ class Trainer:
         obs_space = agent_registry.agent_obs_space(self.driver.obs_space, self.observers)
         self.obs_keys = list(self.driver.obs_space.spaces) + [k for o in self.observers for k in o.policy_keys]
         self.replay = Replay(replay_spec(obs_space, self.observers), cfg.replay_capacity, cfg.num_envs,
-                             self.batch_length, seed=cfg.seed, rewarded_fraction=cfg.rewarded_fraction)
+                             self.batch_length, seed=cfg.seed,
+                             rewarded_fraction=cfg.rewarded_fraction, rewarded_beta=cfg.rewarded_beta)
         self.resumed_from = self.initialised_from = None
         if not loaded and cfg.init_from:
             self.initialised_from = str(self._warm_start(cfg.init_from))

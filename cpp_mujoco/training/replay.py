@@ -15,10 +15,10 @@ With `rewarded_fraction > 0` that share of every batch is drawn from windows tha
 a nonzero reward (the rewarded step at a uniform position in the window), the rest uniformly; until
 the first reward arrives the whole batch is uniform. On a sparse task the few successes of early
 training are otherwise in about one batch of twenty. The batch then also holds "loss_mask" (B, T),
-importance weights uniform / mixture sampling probability of each window (self-normalised by the
-world model's masked means), so that the model's losses stay those of uniform replay: unweighted,
-the reward head learns the oversampled reward rate as a positive reward on every step
-(docs/decisions.md "`rewarded_fraction`").
+importance weights (uniform / mixture sampling probability of each window) ** `rewarded_beta`,
+self-normalised by the world model's masked means: at beta 1 the model's losses are those of uniform
+replay; at 0 the batch is unweighted, and the reward head learns the oversampled reward rate as a
+positive reward on every step (docs/decisions.md "`rewarded_fraction`").
 
 Extensions that label steps after the fact (LS-Imagine's jump labels resolve when later steps
 arrive) keep the flat index `add` returns and write with `set(key, index, value)`.
@@ -42,10 +42,11 @@ BASE_FIELDS: Spec = {
 
 class Replay:
     def __init__(self, spec: Spec, capacity: int, num_envs: int, length: int, seed: int = 0,
-                 rewarded_fraction: float = 0.0):
-        if not 0.0 <= rewarded_fraction <= 1.0:
-            raise ValueError(f"rewarded_fraction must be in [0, 1], got {rewarded_fraction}")
-        self.rewarded_fraction = rewarded_fraction
+                 rewarded_fraction: float = 0.0, rewarded_beta: float = 1.0):
+        for name, value in (("rewarded_fraction", rewarded_fraction), ("rewarded_beta", rewarded_beta)):
+            if not 0.0 <= value <= 1.0:
+                raise ValueError(f"{name} must be in [0, 1], got {value}")
+        self.rewarded_fraction, self.rewarded_beta = rewarded_fraction, rewarded_beta
         self.spec = {k: (tuple(s), np.dtype(d)) for k, (s, d) in spec.items()}
         self.num_envs = num_envs
         self.cap = max(int(np.ceil(capacity / num_envs)), length)  # steps per env stream
@@ -102,19 +103,20 @@ class Replay:
         out = {k: arr[env[:, None], t] for k, arr in self.data.items()}
         if self.rewarded_fraction > 0:
             out["loss_mask"] = self._importance_weights(out["reward"], len(rewarded[0]) / batch, int(starts.sum()),
-                                                        rewarded[2])
+                                                        rewarded[2], self.rewarded_beta)
         return out
 
     @staticmethod
-    def _importance_weights(reward: np.ndarray, fraction: float, windows: int, rewarded_steps: int) -> np.ndarray:
-        """(B, T) weights u / q of each window: u = 1 / windows (uniform), q = (1 - fraction) u +
-        fraction m / (rewarded_steps * T) for a window holding m rewarded steps (each picked with
+    def _importance_weights(reward: np.ndarray, fraction: float, windows: int, rewarded_steps: int,
+                            beta: float) -> np.ndarray:
+        """(B, T) weights (u / q) ** beta of each window: u = 1 / windows (uniform), q = (1 - fraction) u
+        + fraction m / (rewarded_steps * T) for a window holding m rewarded steps (each picked with
         probability 1 / rewarded_steps, then one of T positions; the clipping at a stream's ends is
         neglected). Scaled to mean 1 over the batch."""
         length = reward.shape[1]
         held = (reward != 0).sum(1)
         q = (1.0 - fraction) / windows + fraction * held / (max(rewarded_steps, 1) * length)
-        w = (1.0 / windows) / q
+        w = ((1.0 / windows) / q) ** beta
         return np.repeat((w / w.mean()).astype(np.float32)[:, None], length, 1)
 
     def _rewarded_windows(self, n: int, length: int, oldest: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:

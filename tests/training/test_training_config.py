@@ -156,16 +156,18 @@ def test_spawn_distance_reaches_the_env_and_is_validated():
 def test_rewarded_fraction_reaches_the_replay_and_is_validated(tmp_path):
     from cpp_mujoco.training.loop import Trainer
 
-    cfg = resolve(TrainConfig(preset="debug", agent="dreamerv3", rewarded_fraction=0.25, steps=100,
-                              logdir=str(tmp_path / "run"), progress=False))
+    cfg = resolve(TrainConfig(preset="debug", agent="dreamerv3", rewarded_fraction=0.25, rewarded_beta=0.5,
+                              steps=100, logdir=str(tmp_path / "run"), progress=False))
     trainer = Trainer(cfg)
     trainer.setup()
     try:
-        assert trainer.replay.rewarded_fraction == 0.25
+        assert trainer.replay.rewarded_fraction == 0.25 and trainer.replay.rewarded_beta == 0.5
     finally:
         trainer.close()
     with pytest.raises(ValueError, match=r"rewarded_fraction must be in \[0, 1\]"):
         resolve(TrainConfig(preset="debug", rewarded_fraction=-0.1))
+    with pytest.raises(ValueError, match=r"rewarded_beta must be in \[0, 1\]"):
+        resolve(TrainConfig(preset="debug", rewarded_beta=1.5))
     # It changes what the model learns from, so a run is not resumed with another value.
     assert config_diff(cfg.to_dict(), {**cfg.to_dict(), "rewarded_fraction": 0.0}) == [
         "rewarded_fraction (saved 0.25, now 0.0)"]

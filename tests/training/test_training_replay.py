@@ -102,6 +102,9 @@ def test_rewarded_windows_carry_importance_weights_that_undo_the_oversampling():
     assert np.mean(held) > 0.3
     assert abs(np.mean(weighted) - 8 / 46) < 0.02
     assert "loss_mask" not in rewarded_replay(0.0, (85,)).sample(4)   # uniform replay: no weights
+    unweighted = rewarded_replay(0.25, (85,))
+    unweighted.rewarded_beta = 0.0
+    assert (unweighted.sample(64)["loss_mask"] == 1).all()
 
 
 def test_rewarded_fraction_falls_back_to_uniform_and_is_checked():
@@ -111,3 +114,5 @@ def test_rewarded_fraction_falls_back_to_uniform_and_is_checked():
     assert (rewarded_replay(1.0, (80,)).sample(400)["reward"] != 0).any(1).all()
     with pytest.raises(ValueError, match=r"rewarded_fraction must be in \[0, 1\]"):
         Replay(SPEC, capacity=60, num_envs=2, length=8, rewarded_fraction=1.5)
+    with pytest.raises(ValueError, match=r"rewarded_beta must be in \[0, 1\]"):
+        Replay(SPEC, capacity=60, num_envs=2, length=8, rewarded_fraction=0.5, rewarded_beta=2.0)
