@@ -229,11 +229,9 @@ def test_ls_imagine_trains_end_to_end_and_round_trips():
     frames = agent.decode(out["latent"], torch.as_tensor(batch["wm_cond"][:, 0])[:, None].expand(-1, 5, -1))
     assert frames["rgb"].shape == (B, 5, SIZE, SIZE, 3) and frames["affordance"].shape == (B, 5, SIZE, SIZE, 1)
 
+    # Another seed only picked other initial weights, which the checkpoint replaces.
     reseeded = dataclasses.replace(variant, core=dataclasses.replace(cfg, seed=1))
     other = make_agent("ls_imagine", space(), gym.spaces.Discrete(A), reseeded)
-    with pytest.raises(ValueError):
-        other.load_state_dict(agent.state_dict())
-    other = make_agent("ls_imagine", space(), gym.spaces.Discrete(A), variant)
     other.load_state_dict(agent.state_dict())
     for (k, p), (_, q) in zip(agent.wm.state_dict().items(), other.wm.state_dict().items()):
         torch.testing.assert_close(p, q, msg=k)
