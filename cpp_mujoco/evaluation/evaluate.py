@@ -111,15 +111,7 @@ def load_run_agent(path: str | Path):
     from cpp_mujoco.training.config import TrainConfig, detect_device
     from cpp_mujoco.training.envs import space_of
 
-    path = Path(path)
-    if (path / "config.json").exists():  # a run directory
-        ck = ckpt.latest(path / "checkpoints")
-        if ck is None:
-            raise ValueError(f"{path} has no checkpoint yet")
-    elif (path / "manifest.json").exists():
-        ck = path
-    else:
-        raise ValueError(f"{path} is neither a run directory (config.json) nor a checkpoint (manifest.json)")
+    ck = ckpt.find(path)
     manifest, state, _ = ckpt.load(ck, with_replay=False)  # verifies; raises on corruption
     cfg = TrainConfig.from_dict(manifest["config"])
     cfg.device = detect_device("auto")

@@ -162,6 +162,20 @@ def list_checkpoints(root: str | Path) -> list[Path]:
     return sorted((p for p in root.glob("ckpt-*") if p.is_dir()), key=lambda p: p.name)
 
 
+def find(path: str | Path) -> Path:
+    """The checkpoint `path` names: a checkpoint folder itself, or a run directory's newest.
+    Raises ValueError (bad input) when it names neither or the run has no checkpoint yet."""
+    path = Path(path)
+    if (path / "manifest.json").exists():
+        return path
+    if (path / "config.json").exists() or (path / "checkpoints").is_dir():
+        found = latest(path / "checkpoints")
+        if found is None:
+            raise ValueError(f"{path} has no checkpoint yet")
+        return found
+    raise ValueError(f"{path} is neither a run directory (config.json) nor a checkpoint (manifest.json)")
+
+
 def latest(root: str | Path) -> Path | None:
     """The directory `latest` points to (or the newest ckpt-* when the pointer is missing)."""
     root = Path(root)

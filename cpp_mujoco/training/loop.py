@@ -104,11 +104,10 @@ class Trainer:
         named): networks, optimisers and return normalisers. Replay, counters and the observers'
         state (cognition memory, feature statistics) start fresh: they belong to the other run's
         episodes. Refuses another agent or an agent config that differs, before loading anything."""
-        path = Path(source)
-        found = ckpt.latest(path / "checkpoints") if (path / "checkpoints").is_dir() else path
-        if found is None or not (found / "manifest.json").exists():
-            raise FileNotFoundError(f"init_from={source}: no checkpoint there (a run directory with "
-                                    f"checkpoints/, or one checkpoint directory)")
+        try:
+            found = ckpt.find(source)
+        except ValueError as e:
+            raise ValueError(f"init_from={source}: no checkpoint there ({e})") from None
         manifest, state, _ = ckpt.load(found, with_replay=False)
         saved_agent = manifest["config"]["agent"]
         if saved_agent != self.cfg.agent:

@@ -6,7 +6,7 @@ import pytest
 import torch
 from training_helpers import TINY
 
-from cpp_mujoco.cli import build_parser, train_config_from_args
+from cpp_mujoco.cli import build_parser, main, train_config_from_args
 from cpp_mujoco.training import checkpoint as ckpt
 from cpp_mujoco.training.loop import IncompatibleConfig, Trainer
 
@@ -46,8 +46,12 @@ def test_init_from_refuses_another_agent_or_config_and_a_missing_checkpoint(tiny
     other = trainer(tmp_path / "b", "--set", f"init_from={source}", "--set", "agent.world_model.rssm.deter=96")
     with pytest.raises(IncompatibleConfig, match=r"differs in \['world_model'\]; nothing was loaded"):
         other.setup()
-    with pytest.raises(FileNotFoundError, match="no checkpoint there"):
+    with pytest.raises(ValueError, match="no checkpoint there"):
         trainer(tmp_path / "c", "--set", f"init_from={tmp_path / 'nowhere'}").setup()
+    # Bad input, so the CLI says so without a traceback.
+    args = ["train", *TINY, "--steps", "120", "--logdir", str(tmp_path / "d"), "--no-progress",
+            "--set", f"init_from={tmp_path / 'nowhere'}"]
+    assert main(args) == 2
 
 
 def test_a_resumed_stage_continues_from_its_own_checkpoint(tiny_run, tmp_path):
