@@ -22,6 +22,7 @@ Writes ``benchmarks/results/reward_learning.{json,md}`` (or ``--out``).
 from __future__ import annotations
 
 import argparse
+import copy
 import sys
 import time
 from pathlib import Path
@@ -64,11 +65,9 @@ def probe_batch(replay: Replay, length: int, uniform: int, seed: int) -> tuple[d
     env, age = env[keep], age[keep]
     t = (oldest[env, None] + age[:, None] - length + 1 + np.arange(length)) % replay.cap
     ends = {k: arr[env[:, None], t] for k, arr in replay.data.items()}
-    rng_state = replay.rng.bit_generator.state
-    replay.rng = np.random.default_rng(seed)
-    fraction, replay.rewarded_fraction = replay.rewarded_fraction, 0.0
-    rest = replay.sample(uniform)
-    replay.rewarded_fraction, replay.rng.bit_generator.state = fraction, rng_state
+    sampler = copy.copy(replay)                # the same arrays; its own RNG, uniform windows
+    sampler.rng, sampler.rewarded_fraction = np.random.default_rng(seed), 0.0
+    rest = sampler.sample(uniform)
     batch = {k: np.concatenate([ends[k], rest[k]]) for k in ends}
     return batch, batch["reward"] != 0
 
@@ -87,7 +86,8 @@ def read_heads(agent, batch: dict[str, np.ndarray], rewarded: np.ndarray) -> dic
             "cont_at_rewarded": float(cont[rewarded].mean()), "cont_elsewhere": float(cont[~rewarded].mean())}
 
 
-def run_mode(checkpoint: Path, mode: str, args) -> list[dict]:
+def run_mode(checkpoint: Path, mode: str, args) -> tuple[list[dict], int]:
+    """The head readings every `args.every` updates, and how many rewarded steps the replay holds."""
     cfg, built, _, _ = load_run_agent(checkpoint)
     agent = built.agent
     acfg = agent.config
@@ -105,7 +105,7 @@ def run_mode(checkpoint: Path, mode: str, args) -> list[dict]:
         if update == args.updates:
             break
         agent.train_world_model(agent.wm.preprocess(agent._to_torch(replay.sample(acfg.batch_size))))
-    return rows
+    return rows, int((replay.data["reward"] != 0).sum())
 
 
 def markdown(report: dict) -> str:
@@ -139,11 +139,11 @@ def main(argv: list[str] | None = None) -> None:
     t0 = time.time()
     checkpoint = Path(args.checkpoint)
     manifest = ckpt.verify(checkpoint)
-    modes = {mode: run_mode(checkpoint, mode, args) for mode in args.modes}
-    replay = load_replay(checkpoint, 1, 0.0, 0)
+    runs = {mode: run_mode(checkpoint, mode, args) for mode in args.modes}
     report = {"command": command_line("reward_learning.py", argv), "checkpoint": str(checkpoint),
               "step": manifest.get("step"), "fraction": args.fraction,
-              "rewarded_steps": int((replay.data["reward"] != 0).sum()), "modes": modes, "wall_s": time.time() - t0}
+              "rewarded_steps": next(iter(runs.values()))[1], "modes": {m: rows for m, (rows, _) in runs.items()},
+              "wall_s": time.time() - t0}
     print(markdown(report))
     write_report(args.out, report, markdown(report))
 
