@@ -11,6 +11,9 @@ updates, once per sampling mode, each from the same weights and optimiser state:
   weighted     the same windows with their importance weights as loss_mask (rewarded_beta 1,
                the default of `--set rewarded_fraction`).
 
+`--head-lr-scale s` trains the world model's heads at s times its learning rate (the agent option
+`head_lr_scale`), the Adam moments carried over from the checkpoint.
+
 Every `--every` updates it reads the reward head (posterior mean) on the replay's own rewarded
 steps, and on every other step of the same windows and of a fixed uniform sample: a head that has
 learned the cut predicts ~1 at the rewarded steps and ~0 elsewhere; one that has learned only the
@@ -30,6 +33,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from cpp_mujoco.agent.optim import Optimizer
 from cpp_mujoco.evaluation.evaluate import load_run_agent
 from cpp_mujoco.training import checkpoint as ckpt
 from cpp_mujoco.training.replay import Replay
@@ -91,6 +95,11 @@ def run_mode(checkpoint: Path, mode: str, args) -> tuple[list[dict], int]:
     cfg, built, _, _ = load_run_agent(checkpoint)
     agent = built.agent
     acfg = agent.config
+    if args.head_lr_scale != acfg.head_lr_scale:
+        moments = agent.wm_opt.opt.state
+        agent.wm_opt = Optimizer(agent.wm.parameters(), acfg.wm_opt, scaled=agent.wm.heads.parameters(),
+                                 lr_scale=args.head_lr_scale)
+        agent.wm_opt.opt.state.update({p: moments[p] for p in agent.wm_opt.params if p in moments})
     replay = load_replay(checkpoint, acfg.batch_length, 0.0 if mode == "uniform" else args.fraction, args.seed,
                          beta=0.0 if mode == "oversampled" else 1.0)
     batch, rewarded = probe_batch(replay, acfg.batch_length, args.probe_windows, args.seed + 1)
@@ -111,7 +120,8 @@ def run_mode(checkpoint: Path, mode: str, args) -> tuple[list[dict], int]:
 def markdown(report: dict) -> str:
     L = ["# Reward-head learning per replay sampling", "", "```", report["command"], "```", "",
          f"Checkpoint {report['checkpoint']} (step {report['step']}): {report['rewarded_steps']} rewarded steps in "
-         f"replay, rewarded fraction {report['fraction']}, world-model updates only, one thread. "
+         f"replay, rewarded fraction {report['fraction']}, heads at {report['head_lr_scale']}x the world model's "
+         "learning rate, world-model updates only, one thread. "
          f"Wall time {report['wall_s']:.0f} s.", "",
          "| mode | update | reward head at the rewarded steps | elsewhere (mean) | elsewhere (p99) "
          "| continue at the rewarded steps | elsewhere |",
@@ -131,6 +141,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--every", type=int, default=50)
     p.add_argument("--fraction", type=float, default=0.25)
     p.add_argument("--modes", nargs="+", choices=MODES, default=list(MODES))
+    p.add_argument("--head-lr-scale", type=float, default=1.0, help="the heads' learning rate over the world model's")
     p.add_argument("--probe-windows", type=int, default=16, help="uniform windows read besides the rewarded ones")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default=str(RESULTS / "reward_learning"), help="output path without suffix")
@@ -141,7 +152,7 @@ def main(argv: list[str] | None = None) -> None:
     manifest = ckpt.verify(checkpoint)
     runs = {mode: run_mode(checkpoint, mode, args) for mode in args.modes}
     report = {"command": command_line("reward_learning.py", argv), "checkpoint": str(checkpoint),
-              "step": manifest.get("step"), "fraction": args.fraction,
+              "step": manifest.get("step"), "fraction": args.fraction, "head_lr_scale": args.head_lr_scale,
               "rewarded_steps": next(iter(runs.values()))[1], "modes": {m: rows for m, (rows, _) in runs.items()},
               "wall_s": time.time() - t0}
     print(markdown(report))

@@ -71,7 +71,8 @@ class Agent:
         self.obs_space, self.act_space = obs_space, act_space
         self.num_actions = int(act_space.n)
         self.wm, self.behavior = (m.to(self.device) for m in self.build_networks(obs_space, act_space, config))
-        self.wm_opt = Optimizer(self.wm.parameters(), config.wm_opt)
+        self.wm_opt = Optimizer(self.wm.parameters(), config.wm_opt, scaled=self.wm.heads.parameters(),
+                                lr_scale=config.head_lr_scale)
         self.actor_opt = Optimizer(self.behavior.actor.parameters(), config.actor_opt)
         self.critic_opt = Optimizer(self.behavior.critic.parameters(), config.critic_opt)
         if config.compile:

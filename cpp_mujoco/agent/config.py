@@ -143,6 +143,10 @@ class AgentConfig:
     world_model: WorldModelConfig = WorldModelConfig()
     behavior: BehaviorConfig = BehaviorConfig()
     wm_opt: OptimConfig = OptimConfig(lr=1e-4, eps=1e-8, clip=1000.0)
+    # The world model's prediction heads (reward, continue, extensions) train at wm_opt.lr times
+    # this. 1 is DreamerV3; >1 lets a head learn a rare reward in fewer updates than a CPU
+    # budget allows (docs/decisions.md "`head_lr_scale`").
+    head_lr_scale: float = 1.0
     actor_opt: OptimConfig = OptimConfig(lr=3e-5, eps=1e-5, clip=100.0)
     critic_opt: OptimConfig = OptimConfig(lr=3e-5, eps=1e-5, clip=100.0)
     # Replay sampling shape and replayed steps per env step; read by the training loop.

@@ -11,10 +11,21 @@ from .config import OptimConfig
 
 
 class Optimizer:
-    def __init__(self, params: Iterable[nn.Parameter], cfg: OptimConfig):
+    """Adam over `params` at cfg.lr; the subset `scaled` at cfg.lr * lr_scale (one parameter group
+    when lr_scale is 1, so the state dict has the same layout as without it)."""
+
+    def __init__(self, params: Iterable[nn.Parameter], cfg: OptimConfig,
+                 scaled: Iterable[nn.Parameter] = (), lr_scale: float = 1.0):
+        if not lr_scale > 0:
+            raise ValueError(f"lr_scale must be > 0, got {lr_scale}")
         self.params = [p for p in params if p.requires_grad]
         self.cfg = cfg
-        self.opt = torch.optim.Adam(self.params, lr=cfg.lr, eps=cfg.eps)
+        fast = {id(p) for p in scaled}
+        groups = [{"params": self.params}]
+        if lr_scale != 1.0 and fast:
+            groups = [{"params": [p for p in self.params if id(p) not in fast]},
+                      {"params": [p for p in self.params if id(p) in fast], "lr": cfg.lr * lr_scale}]
+        self.opt = torch.optim.Adam(groups, lr=cfg.lr, eps=cfg.eps)
 
     def step(self, loss: torch.Tensor) -> torch.Tensor:
         """Backpropagate `loss`, clip the global gradient norm to cfg.clip, apply Adam.

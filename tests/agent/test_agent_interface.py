@@ -211,3 +211,31 @@ def test_loss_mask_weights_are_self_normalised_importance_weights():
         assert not torch.isclose(plain[key], tilted[key])
     metrics = agent.train({**batch, "loss_mask": np.full((B, T), 0.5, np.float32)})
     assert np.isfinite(metrics["loss/world_model"])
+
+
+def test_head_lr_scale_speeds_up_the_heads_only():
+    # Adam's first step is lr * sign(gradient): with head_lr_scale 10 every head parameter moves 10x
+    # as far as at scale 1, every other world-model parameter the same distance.
+    torch.set_num_threads(1)
+    obs_space, act_space = spaces()
+    batch = random_batch(np.random.default_rng(0), obs_space)
+
+    def step(scale):
+        agent = Agent(obs_space, act_space, dataclasses.replace(preset("debug"), head_lr_scale=scale))
+        before = {k: v.clone() for k, v in agent.wm.named_parameters()}
+        torch.manual_seed(1)
+        agent.train_world_model(agent.wm.preprocess(agent._to_torch(batch)))
+        return agent, {k: (v - before[k]).detach() for k, v in agent.wm.named_parameters()}
+
+    plain, moved = step(1.0)
+    fast, fast_moved = step(10.0)
+    assert len(plain.wm_opt.opt.param_groups) == 1  # the default keeps the checkpoint layout
+    assert [g["lr"] for g in fast.wm_opt.opt.param_groups] == pytest.approx([1e-4, 1e-3])
+    heads = [k for k in moved if k.startswith("heads.")]
+    assert heads and len(heads) < len(moved)
+    for k in moved:
+        torch.testing.assert_close(fast_moved[k], moved[k] * (10.0 if k in heads else 1.0), rtol=1e-3, atol=1e-9)
+    with pytest.raises(ValueError, match="head_lr_scale"):
+        plain.load_state_dict(fast.state_dict())
+    with pytest.raises(ValueError, match="lr_scale must be > 0"):
+        Agent(obs_space, act_space, dataclasses.replace(preset("debug"), head_lr_scale=0.0))
