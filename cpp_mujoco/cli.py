@@ -121,13 +121,15 @@ def _train(args) -> None:
 
 
 def _eval(args) -> None:
-    from cpp_mujoco.evaluation.evaluate import evaluate_run
+    from cpp_mujoco.evaluation.evaluate import eval_path, evaluate_run
 
     for run in args.runs:
-        report = evaluate_run(run, episodes=args.episodes, parallel=args.parallel, checkpoint=args.checkpoint)
-        print(f"{run}: {report['task']} {report['agent']} seed {report['seed']} @ {report['env_steps']} steps: "
-              f"success {report['success_rate']:.1f}%, steps to first success {report['steps_to_success']:.1f}, "
-              f"return {report['return']:.2f} over {report['episodes']} episodes -> {Path(run) / 'eval.json'}")
+        report = evaluate_run(run, episodes=args.episodes, parallel=args.parallel, checkpoint=args.checkpoint,
+                              mode=args.mode)
+        print(f"{run}: {report['task']} {report['agent']} seed {report['seed']} @ {report['env_steps']} steps "
+              f"({args.mode}): success {report['success_rate']:.1f}%, steps to first success "
+              f"{report['steps_to_success']:.1f}, return {report['return']:.2f} over {report['episodes']} episodes "
+              f"-> {eval_path(run, args.mode)}")
 
 
 def _table(args) -> None:
@@ -190,6 +192,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--parallel", type=int, default=8, help="envs batched through the policy")
     p.add_argument("--checkpoint", default=None, help="a specific checkpoint directory (default: latest)")
+    p.add_argument("--mode", choices=("mode", "sample"), default="mode",
+                   help="act with the actor's mode (the paper's protocol, eval.json) or sample from it "
+                        "(as in training, eval-sample.json)")
     p.set_defaults(fn=_eval)
 
     p = sub.add_parser("table", help="Tables 2-4 (Markdown + CSV) and learning curves from evaluated runs")

@@ -124,14 +124,23 @@ def load_run_agent(path: str | Path):
     return cfg, built, ck, manifest
 
 
+def eval_path(run: str | Path, mode: str = "mode") -> Path:
+    """Where a run's evaluation goes: eval.json for the protocol's mode, eval-sample.json for samples."""
+    return Path(run) / ("eval.json" if mode == "mode" else f"eval-{mode}.json")
+
+
 def evaluate_run(run: str | Path, episodes: int = 100, parallel: int = 8, checkpoint: str | None = None,
                  out: str | Path | None = None, mode: str = "mode") -> dict[str, Any]:
-    """Evaluate a run directory's latest (verified) checkpoint; writes <run>/eval.json."""
+    """Evaluate a run directory's latest (verified) checkpoint with the actor's `mode` (the
+    paper's protocol) or its samples (`mode="sample"`, the training-time behaviour). Writes
+    <run>/eval.json, or <run>/eval-sample.json for samples, so tables keep reading the protocol's."""
     import torch
 
     from cpp_mujoco.training.envs import eval_seeds, make_task_env, max_steps
 
     run = Path(run)
+    if mode not in ("mode", "sample"):
+        raise ValueError(f"mode must be 'mode' or 'sample', got {mode!r}")
     if not (run / "config.json").exists():
         raise ValueError(f"{run} is not a training run directory (no config.json)")
     cfg, built, path, manifest = load_run_agent(Path(checkpoint) if checkpoint else run)
@@ -143,7 +152,7 @@ def evaluate_run(run: str | Path, episodes: int = 100, parallel: int = 8, checkp
     env = make_task_env(cfg)
     limit = max_steps(env)
     env.close()
-    return write_report(Path(out) if out else run / "eval.json", cfg, path, manifest["step"], episodes, mode,
+    return write_report(Path(out) if out else eval_path(run, mode), cfg, path, manifest["step"], episodes, mode,
                         limit, summarize(results), results, time.time() - t0)
 
 
