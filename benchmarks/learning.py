@@ -33,6 +33,7 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 COPIED = ("config.json", "eval.json", "metrics.jsonl")
+SAMPLED = "eval-sample.json"  # copied too where `cpp-mujoco eval --mode sample` wrote one
 SUMMARY = ("success_rate", "steps_to_success", "return")
 ENV_OVERRIDES = ("spawn_distance", "max_episode_steps")  # TrainConfig fields that change the task's env
 
@@ -164,8 +165,9 @@ def collect(jobs: list[Job], results: list[dict], out: Path, command: str, rando
     for job in jobs:
         dst = runs_out / job.name
         dst.mkdir(parents=True, exist_ok=True)
-        for name in COPIED:
+        for name in COPIED + ((SAMPLED,) if (Path(job.logdir) / SAMPLED).exists() else ()):
             shutil.copy2(Path(job.logdir) / name, dst / name)
+        sampled = json.loads((dst / SAMPLED).read_text()) if (dst / SAMPLED).exists() else None
         config = json.loads((dst / "config.json").read_text())
         evaluation = json.loads((dst / "eval.json").read_text())
         seconds = next((r["seconds"] for r in results if r["job"]["logdir"] == job.logdir), None)
@@ -174,6 +176,8 @@ def collect(jobs: list[Job], results: list[dict], out: Path, command: str, rando
         rows.append({"run": job.name, "task": config["task"], **variant, "agent": job.agent, "seed": job.seed,
                      "env_steps": evaluation["env_steps"], "eval_episodes": evaluation["protocol"]["episodes"],
                      **{k: evaluation[k] for k in SUMMARY},
+                     "sampled_success_rate": sampled and sampled["success_rate"],
+                     "sampled_episodes": sampled and sampled["protocol"]["episodes"],
                      **training_throughput(dst / "metrics.jsonl", config["prefill"]), "job_seconds": seconds,
                      "init_from": config.get("init_from")})
     episodes = max(r["eval_episodes"] for r in rows) if random_episodes < 0 else random_episodes
@@ -190,13 +194,15 @@ def collect(jobs: list[Job], results: list[dict], out: Path, command: str, rando
                                                    "random": [{k: v for k, v in b.items() if k != "per_episode"}
                                                               for b in baselines]}, indent=2))
     md = [f"# Learning benchmark\n\nCommand: `{command}`\n",
-          "| run | env overrides | env steps | eval episodes | success (%) | steps to success | return | env steps/s | "
-          "updates/s | wall (min) | initialised from |",
-          "|---|---|---|---|---|---|---|---|---|---|---|"]
+          "| run | env overrides | env steps | eval episodes | success (%) | steps to success | return | "
+          "sampled policy: success (%) / episodes | env steps/s | updates/s | wall (min) | initialised from |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         wall = f"{r['job_seconds'] / 60:.1f}" if r["job_seconds"] else "-"
+        sampled = "-" if r["sampled_episodes"] is None else f"{r['sampled_success_rate']:.1f} / {r['sampled_episodes']}"
         md.append(f"| {r['run']} | {overrides(r)} | {r['env_steps']} | {r['eval_episodes']} | {r['success_rate']:.1f} | "
-                  f"{r['steps_to_success']:.0f} | {r['return']:.3f} | {r.get('env_steps_per_s', float('nan')):.2f} | "
+                  f"{r['steps_to_success']:.0f} | {r['return']:.3f} | {sampled} | "
+                  f"{r.get('env_steps_per_s', float('nan')):.2f} | "
                   f"{r.get('updates_per_s', float('nan')):.3f} | {wall} | {r['init_from'] or '-'} |")
     md += ["", "Uniform random policy on the same held-out seeds (and the runs' env overrides, if any):", "",
            "| task | env overrides | episodes | success (%) | steps to success |", "|---|---|---|---|---|"]

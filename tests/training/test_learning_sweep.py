@@ -5,7 +5,7 @@ import os
 import subprocess
 import sys
 
-from training_helpers import REPO, TINY
+from training_helpers import REPO, TINY, cli
 
 from cpp_mujoco.training.envs import EVAL_SEED_BASE
 
@@ -50,11 +50,18 @@ def test_two_jobs_on_local_ray_are_run_and_collected(tmp_path):
     assert random[0]["max_episode_steps"] == 50 and all(e["steps"] <= 50 for e in random[0]["per_episode"])
     assert "| HarvestLog-v0-dreamerv3-1 | max_episode_steps=50 | 160 |" in (out / "learning.md").read_text()
 
-    # Rerunning the sweep resumes: finished runs are not trained again.
+    # Rerunning the sweep resumes: finished runs are not trained again. A sampled-policy evaluation
+    # written in between is collected beside the protocol's.
+    result = cli(["eval", str(tmp_path / "runs" / "HarvestLog-v0-dreamerv3-1"), "--episodes", "1", "--mode", "sample"])
+    assert result.returncode == 0, result.stdout + result.stderr
     again = sweep(tmp_path)
     assert again.returncode == 0, again.stdout[-3000:] + again.stderr[-3000:]
     log = (tmp_path / "runs" / "HarvestLog-v0-dreamerv3-0" / "train.log").read_text()
     assert "is complete" in log
+    rows = {r["run"]: r for r in json.loads((out / "learning.json").read_text())["runs"]}
+    assert rows["HarvestLog-v0-dreamerv3-0"]["sampled_episodes"] is None
+    assert rows["HarvestLog-v0-dreamerv3-1"]["sampled_episodes"] == 1
+    assert (out / "runs" / "HarvestLog-v0-dreamerv3-1" / "eval-sample.json").exists()
 
 
 def test_extra_train_arguments_name_each_job():
