@@ -20,6 +20,8 @@ Training batches (`train`): numpy arrays or tensors of shape (B, T, ...):
 from __future__ import annotations
 
 import contextlib
+import warnings
+from pathlib import Path
 from typing import Any, Literal, NamedTuple
 
 import gymnasium as gym
@@ -48,6 +50,21 @@ def resolve_device(name: str) -> torch.device:
     return torch.device(name)
 
 
+# CPU flags of native bfloat16 matmuls. Without them oneDNN emulates bfloat16 on AVX-512, and an
+# update of the `cpu` preset took 3.69 s instead of float32's 1.48 s (docs/decisions.md "`precision`").
+NATIVE_BF16_FLAGS = ("amx_bf16", "avx512_bf16")
+
+
+def cpu_has_native_bfloat16(cpuinfo: Path = Path("/proc/cpuinfo")) -> bool | None:
+    """Whether the CPU lists a native bfloat16 flag in `cpuinfo`; None where that cannot be read
+    (not Linux)."""
+    try:
+        flags = set(cpuinfo.read_text().split())
+    except OSError:
+        return None
+    return any(f in flags for f in NATIVE_BF16_FLAGS)
+
+
 def build_networks(obs_space: gym.spaces.Dict, act_space: gym.spaces.Discrete, config: AgentConfig
                    ) -> tuple[WorldModel, ActorCritic]:
     assert isinstance(act_space, gym.spaces.Discrete), "the DreamerV3 core supports Discrete actions"
@@ -68,6 +85,9 @@ class Agent:
         torch.manual_seed(config.seed)
         self.config = config
         self.device = resolve_device(config.device)
+        if config.precision == "bfloat16" and self.device.type == "cpu" and cpu_has_native_bfloat16() is False:
+            warnings.warn(f"precision='bfloat16' on a CPU without native bfloat16 (none of {NATIVE_BF16_FLAGS} "
+                          "in /proc/cpuinfo): autocast is emulated and slower than float32 here", stacklevel=2)
         self.obs_space, self.act_space = obs_space, act_space
         self.num_actions = int(act_space.n)
         self.wm, self.behavior = (m.to(self.device) for m in self.build_networks(obs_space, act_space, config))

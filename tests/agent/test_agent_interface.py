@@ -2,6 +2,7 @@
 
 import dataclasses
 import io
+import warnings
 
 import gymnasium as gym
 import numpy as np
@@ -105,6 +106,7 @@ def test_checkpoint_roundtrip_and_compatibility():
     assert clone.train(batch) == expected  # optimiser moments restored too
 
 
+@pytest.mark.filterwarnings("ignore:precision='bfloat16' on a CPU without native:UserWarning")
 def test_bfloat16_precision_keeps_parameters_and_outputs_float32():
     torch.set_num_threads(1)
     obs_space, act_space = spaces()
@@ -239,3 +241,24 @@ def test_head_lr_scale_speeds_up_the_heads_only():
         plain.load_state_dict(fast.state_dict())
     with pytest.raises(ValueError, match="lr_scale must be > 0"):
         Agent(obs_space, act_space, dataclasses.replace(preset("debug"), head_lr_scale=0.0))
+
+
+def test_bfloat16_on_a_cpu_without_native_units_warns(tmp_path, monkeypatch):
+    from cpp_mujoco.agent import agent as agent_module
+
+    emulated, native = tmp_path / "emulated", tmp_path / "native"
+    emulated.write_text("flags\t: fpu sse avx2 avx512f avx512bw avx512_vnni\n")
+    native.write_text("flags\t: fpu sse avx2 avx512f avx512_bf16 amx_tile\n")
+    assert agent_module.cpu_has_native_bfloat16(emulated) is False
+    assert agent_module.cpu_has_native_bfloat16(native) is True
+    assert agent_module.cpu_has_native_bfloat16(tmp_path / "missing") is None
+    obs_space, act_space = spaces()
+    config = dataclasses.replace(preset("debug"), precision="bfloat16")
+    monkeypatch.setattr(agent_module, "cpu_has_native_bfloat16", lambda: False)
+    with pytest.warns(UserWarning, match="without native bfloat16"):
+        Agent(obs_space, act_space, config)
+    monkeypatch.setattr(agent_module, "cpu_has_native_bfloat16", lambda: True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        Agent(obs_space, act_space, config)
+        Agent(obs_space, act_space, preset("debug"))  # float32 never warns

@@ -49,6 +49,7 @@ def test_open_loop_video_prediction_beats_copy_last_frame():
     assert model < 0.9 * blank
 
 
+@pytest.mark.filterwarnings("ignore:precision='bfloat16' on a CPU without native:UserWarning")
 @pytest.mark.parametrize("precision", ["float32", "bfloat16"])
 def test_actor_solves_colour_task(precision):
     torch.set_num_threads(1)

@@ -27,6 +27,7 @@ def _equal(a, b, path="state") -> None:
         assert a == b or (a != a and b != b), (path, a, b)
 
 
+@pytest.mark.filterwarnings("ignore:precision='bfloat16' on a CPU without native:UserWarning")
 @pytest.mark.parametrize("agent,flags", [("cpp", []), ("cpp_no_pacc", []), ("cpp_no_dmis", []), ("cpp_no_umpr", []),
                                          ("cpp", ["--set", "pacc=calibrated", "--set", "intrinsic_reward=potential",
                                                   "--set", "agent.precision=bfloat16", "--set", "rewarded_fraction=0.25"])],
