@@ -14,7 +14,7 @@ When all jobs are done the results are collected into `--out`: each run's config
 and metrics.jsonl (not its checkpoints) under `runs/`, Tables 2-4 and learning curves built by
 `cpp-mujoco table` under `tables/`, the uniform random policy evaluated on the same held-out seeds
 (`random.json`), and `learning.json` / `learning.md` (per run: eval success, steps to success,
-training throughput, wall time; the exact command).
+the training episodes' successes, training throughput, wall time; the exact command).
 """
 
 from __future__ import annotations
@@ -158,7 +158,7 @@ def random_baseline(config: dict, episodes: int) -> dict:
 
 def collect(jobs: list[Job], results: list[dict], out: Path, command: str, random_episodes: int) -> str:
     from cpp_mujoco.evaluation.tables import build_tables
-    from cpp_mujoco.training.logging import training_throughput
+    from cpp_mujoco.training.logging import training_successes, training_throughput
 
     runs_out = out / "runs"
     rows, configs = [], {}
@@ -178,6 +178,7 @@ def collect(jobs: list[Job], results: list[dict], out: Path, command: str, rando
                      **{k: evaluation[k] for k in SUMMARY},
                      "sampled_success_rate": sampled and sampled["success_rate"],
                      "sampled_episodes": sampled and sampled["protocol"]["episodes"],
+                     **training_successes(dst / "metrics.jsonl"),
                      **training_throughput(dst / "metrics.jsonl", config["prefill"]), "job_seconds": seconds,
                      "init_from": config.get("init_from")})
     episodes = max(r["eval_episodes"] for r in rows) if random_episodes < 0 else random_episodes
@@ -195,13 +196,15 @@ def collect(jobs: list[Job], results: list[dict], out: Path, command: str, rando
                                                               for b in baselines]}, indent=2))
     md = [f"# Learning benchmark\n\nCommand: `{command}`\n",
           "| run | env overrides | env steps | eval episodes | success (%) | steps to success | return | "
-          "sampled policy: success (%) / episodes | env steps/s | updates/s | wall (min) | initialised from |",
-          "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+          "sampled policy: success (%) / episodes | training episodes: successes / all | env steps/s | updates/s | "
+          "wall (min) | initialised from |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         wall = f"{r['job_seconds'] / 60:.1f}" if r["job_seconds"] else "-"
         sampled = "-" if r["sampled_episodes"] is None else f"{r['sampled_success_rate']:.1f} / {r['sampled_episodes']}"
+        training = f"{r['training_successes']} / {r['training_episodes']}" if "training_episodes" in r else "-"
         md.append(f"| {r['run']} | {overrides(r)} | {r['env_steps']} | {r['eval_episodes']} | {r['success_rate']:.1f} | "
-                  f"{r['steps_to_success']:.0f} | {r['return']:.3f} | {sampled} | "
+                  f"{r['steps_to_success']:.0f} | {r['return']:.3f} | {sampled} | {training} | "
                   f"{r.get('env_steps_per_s', float('nan')):.2f} | "
                   f"{r.get('updates_per_s', float('nan')):.3f} | {wall} | {r['init_from'] or '-'} |")
     md += ["", "Uniform random policy on the same held-out seeds (and the runs' env overrides, if any):", "",

@@ -136,3 +136,28 @@ def training_throughput(metrics: str | Path, prefill: int) -> dict[str, float]:
         return {}
     return {"env_steps_per_s": steps / seconds, "updates_per_s": updates / seconds,
             "window_env_steps": steps, "window_s": seconds}
+
+
+def training_successes(metrics: str | Path) -> dict[str, int]:
+    """A run's training episodes and how many succeeded, from its metrics.jsonl: each train row holds
+    the mean `episode/success` of the episodes it closed and the `counters/episodes` total, so a row
+    adds mean x (its total - the previous row's). A resume drops the rows past its checkpoint's step
+    (their episodes were undone); exact when checkpoints fall on logged steps, as with the defaults.
+    Prefill episodes count. {} without episode rows."""
+    rows: list[dict] = []
+    for line in Path(metrics).read_text().splitlines():
+        if not line.strip():
+            continue
+        row = json.loads(line)
+        if row.get("kind") == "resume":
+            rows = [r for r in rows if r["step"] <= row["step"]]
+        elif row.get("kind") == "train" and "counters/episodes" in row:
+            rows.append(row)
+    episodes = successes = 0.0
+    for row in rows:
+        closed = row["counters/episodes"] - episodes
+        successes += row.get("episode/success", 0.0) * closed
+        episodes = row["counters/episodes"]
+    if not episodes:
+        return {}
+    return {"training_episodes": int(episodes), "training_successes": round(successes)}

@@ -32,6 +32,7 @@ def test_two_jobs_on_local_ray_are_run_and_collected(tmp_path):
     for row in summary["runs"]:
         assert row["env_steps"] == 160 and row["eval_episodes"] == 2
         assert row["job_seconds"] > 0 and row["updates_per_s"] > 0
+        assert row["training_episodes"] == 3 and 0 <= row["training_successes"] <= 3  # 160 steps, 50 per episode
         run = out / "runs" / row["run"]
         evaluation = json.loads((run / "eval.json").read_text())
         assert [e["seed"] for e in evaluation["per_episode"]] == [EVAL_SEED_BASE, EVAL_SEED_BASE + 1]

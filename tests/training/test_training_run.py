@@ -64,3 +64,22 @@ def test_throughput_of_a_resumed_run_leaves_out_the_stop(tmp_path):
     assert result["window_env_steps"] == 200 and result["window_s"] == 50.0
     assert result["env_steps_per_s"] == 4.0 and result["updates_per_s"] == 0.4
     assert training_throughput(path, prefill=1000) == {}
+
+
+def test_training_successes_count_episodes_not_rows_and_drop_undone_rows(tmp_path):
+    from cpp_mujoco.training.logging import training_successes
+
+    def train(step, episodes, success=None):
+        row = {"kind": "train", "step": step, "counters/episodes": episodes}
+        return row if success is None else {**row, "episode/success": success}
+
+    rows = [train(500, 2, 0.5), train(1000, 2),                   # a row that closed no episode
+            train(1500, 5, 2 / 3), {"kind": "eval", "step": 1500, "eval/success_rate": 50.0},
+            train(2000, 7, 1.0),                                   # killed after this row
+            {"kind": "resume", "step": 1500},                      # resumed from the 1500 checkpoint
+            train(2000, 7, 0.0), train(2500, 9, 0.5)]
+    path = tmp_path / "metrics.jsonl"
+    path.write_text("\n".join(json.dumps(r) for r in rows) + "\n")
+    assert training_successes(path) == {"training_episodes": 9, "training_successes": 1 + 2 + 0 + 1}
+    path.write_text(json.dumps(train(500, 0)) + "\n")
+    assert training_successes(path) == {}
