@@ -51,7 +51,7 @@ def resolve_device(name: str) -> torch.device:
 
 
 # CPU flags of native bfloat16 matmuls. Without them oneDNN emulates bfloat16 on AVX-512, and an
-# update of the `cpu` preset took 3.69 s instead of float32's 1.48 s (docs/decisions.md "`precision`").
+# update of the `cpu` preset took 3.85 s instead of float32's 1.60 s (docs/decisions.md "`precision`").
 NATIVE_BF16_FLAGS = ("amx_bf16", "avx512_bf16")
 
 
