@@ -12,7 +12,7 @@ import json
 import os
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator
 
 import numpy as np
 
@@ -110,6 +110,13 @@ class Logger:
         self.jsonl.close()
 
 
+def metrics_rows(metrics: str | Path) -> Iterator[dict]:
+    """The rows of a run's metrics.jsonl, in order."""
+    for line in Path(metrics).read_text().splitlines():
+        if line.strip():
+            yield json.loads(line)
+
+
 def training_throughput(metrics: str | Path, prefill: int) -> dict[str, float]:
     """A run's env steps/s and updates/s from its metrics.jsonl (rows carry wall-clock time), between
     the first training row after the prefill and the last training row: start-up, prefill and the
@@ -117,10 +124,7 @@ def training_throughput(metrics: str | Path, prefill: int) -> dict[str, float]:
     segment (the rows between two `resume` rows), so the time it lay stopped does not count.
     {} with fewer than 2 such rows in every segment."""
     segments: list[list[dict]] = [[]]
-    for line in Path(metrics).read_text().splitlines():
-        if not line.strip():
-            continue
-        row = json.loads(line)
+    for row in metrics_rows(metrics):
         if row.get("kind") == "resume":
             segments.append([])
         elif row.get("kind") == "train" and row["step"] > prefill and "counters/updates" in row:
@@ -145,10 +149,7 @@ def training_successes(metrics: str | Path) -> dict[str, int]:
     (their episodes were undone); exact when checkpoints fall on logged steps, as with the defaults.
     Prefill episodes count. {} without episode rows."""
     rows: list[dict] = []
-    for line in Path(metrics).read_text().splitlines():
-        if not line.strip():
-            continue
-        row = json.loads(line)
+    for row in metrics_rows(metrics):
         if row.get("kind") == "resume":
             rows = [r for r in rows if r["step"] <= row["step"]]
         elif row.get("kind") == "train" and "counters/episodes" in row:
