@@ -125,11 +125,11 @@ def _eval(args) -> None:
 
     for run in args.runs:
         report = evaluate_run(run, episodes=args.episodes, parallel=args.parallel, checkpoint=args.checkpoint,
-                              mode=args.mode)
+                              mode=args.mode, task_defaults=args.task_defaults)
         print(f"{run}: {report['task']} {report['agent']} seed {report['seed']} @ {report['env_steps']} steps "
               f"({args.mode}): success {report['success_rate']:.1f}%, steps to first success "
               f"{report['steps_to_success']:.1f}, return {report['return']:.2f} over {report['episodes']} episodes "
-              f"-> {eval_path(run, args.mode)}")
+              f"-> {eval_path(run, args.mode, args.task_defaults)}")
 
 
 def _table(args) -> None:
@@ -195,6 +195,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mode", choices=("mode", "sample"), default="mode",
                    help="act with the actor's mode (the paper's protocol, eval.json) or sample from it "
                         "(as in training, eval-sample.json)")
+    p.add_argument("--task-defaults", action="store_true",
+                   help="play the task's own spawn rule and episode limit, not the run's spawn_distance / "
+                        "--max-episode-steps (a curriculum stage on a variant); writes eval-task[-sample].json")
     p.set_defaults(fn=_eval)
 
     p = sub.add_parser("table", help="Tables 2-4 (Markdown + CSV) and learning curves from evaluated runs")

@@ -39,7 +39,9 @@ def run_episodes(agent, env_fn: Callable[[], gym.Env], seeds: list[int], paralle
     """Play one episode per seed with `agent.policy(..., mode=mode)`, `parallel` envs batched
     through the policy. Returns per-episode dicts (seed, success, steps, steps_to_success, return).
     Pass `envs` to reuse already-built envs (their count sets the parallelism). `observers` are
-    the run's; the episodes use their evaluators (`Observer.evaluator`), which leave them untouched."""
+    the run's; the episodes use their evaluators (`Observer.evaluator`), which leave them untouched.
+    Evaluators see `step["active"]` (B,): False for a slot whose seeds ran out (it repeats a
+    placeholder observation until the last episode ends)."""
     from cpp_mujoco.training.envs import max_steps
 
     own = envs is None
@@ -73,7 +75,7 @@ def run_episodes(agent, env_fn: Callable[[], gym.Env], seeds: list[int], paralle
         batch = {k: np.stack([(o if o is not None else template)[k] for o in obs_list]) for k in template}
         step = dict(batch)
         step.update(is_first=is_first.copy(), action=last_action.copy(), reward=last_reward.copy(),
-                    is_terminal=np.zeros(n, bool))
+                    is_terminal=np.zeros(n, bool), active=np.array([s is not None for s in slot_seed]))
         action, state, _ = evaluation_step(agent, evaluators, step, list(template), state, mode)
         is_first[:] = False
         for i in range(n):
@@ -124,16 +126,22 @@ def load_run_agent(path: str | Path):
     return cfg, built, ck, manifest
 
 
-def eval_path(run: str | Path, mode: str = "mode") -> Path:
-    """Where a run's evaluation goes: eval.json for the protocol's mode, eval-sample.json for samples."""
-    return Path(run) / ("eval.json" if mode == "mode" else f"eval-{mode}.json")
+def eval_path(run: str | Path, mode: str = "mode", task_defaults: bool = False) -> Path:
+    """Where a run's evaluation goes: eval.json for the protocol's mode, eval-sample.json for
+    samples; eval-task.json / eval-task-sample.json when played on the task's own spawn and limit."""
+    parts = ["eval"] + (["task"] if task_defaults else []) + ([] if mode == "mode" else [mode])
+    return Path(run) / ("-".join(parts) + ".json")
 
 
 def evaluate_run(run: str | Path, episodes: int = 100, parallel: int = 8, checkpoint: str | None = None,
-                 out: str | Path | None = None, mode: str = "mode") -> dict[str, Any]:
+                 out: str | Path | None = None, mode: str = "mode", task_defaults: bool = False) -> dict[str, Any]:
     """Evaluate a run directory's latest (verified) checkpoint with the actor's `mode` (the
     paper's protocol) or its samples (`mode="sample"`, the training-time behaviour). Writes
-    <run>/eval.json, or <run>/eval-sample.json for samples, so tables keep reading the protocol's."""
+    <run>/eval.json, or <run>/eval-sample.json for samples, so tables keep reading the protocol's.
+
+    `task_defaults` plays a run trained on a variant of its task (`spawn_distance`,
+    `max_episode_steps`: a curriculum stage) on the task itself, with the spawn rule and episode
+    limit of its spec; the report goes to eval-task[-sample].json."""
     import torch
 
     from cpp_mujoco.training.envs import eval_seeds, make_task_env, max_steps
@@ -145,6 +153,10 @@ def evaluate_run(run: str | Path, episodes: int = 100, parallel: int = 8, checkp
         raise ValueError(f"{run} is not a training run directory (no config.json)")
     cfg, built, path, manifest = load_run_agent(Path(checkpoint) if checkpoint else run)
     cfg.logdir = str(run)
+    if task_defaults:
+        if cfg.task.startswith("dmc/"):
+            raise ValueError(f"task_defaults plays a cpp_mujoco task's own spawn rule; {cfg.task} has none")
+        cfg.spawn_distance, cfg.max_episode_steps = None, None
     torch.manual_seed(0)
     t0 = time.time()
     results = run_episodes(built.agent, lambda: make_task_env(cfg), eval_seeds(episodes), parallel, mode,
@@ -152,7 +164,7 @@ def evaluate_run(run: str | Path, episodes: int = 100, parallel: int = 8, checkp
     env = make_task_env(cfg)
     limit = max_steps(env)
     env.close()
-    return write_report(Path(out) if out else eval_path(run, mode), cfg, path, manifest["step"], episodes, mode,
+    return write_report(Path(out) if out else eval_path(run, mode, task_defaults), cfg, path, manifest["step"], episodes, mode,
                         limit, summarize(results), results, time.time() - t0)
 
 
@@ -164,7 +176,7 @@ def write_report(out: Path, cfg, checkpoint, env_steps: int, episodes: int, mode
     report = {"run": str(cfg.logdir), "task": cfg.task, "agent": cfg.agent, "seed": cfg.seed,
               "preset": cfg.preset, "checkpoint": str(checkpoint), "env_steps": int(env_steps),
               "protocol": {"episodes": episodes, "mode": mode, "seeds": f"{eval_seeds(1)[0]}+k (held out)",
-                           "max_steps": limit},
+                           "max_steps": limit, "spawn_distance": cfg.spawn_distance},
               **summary, "seconds": seconds, "per_episode": per_episode}
     tmp = out.with_suffix(".tmp")
     tmp.write_text(json.dumps(report, indent=2))

@@ -48,3 +48,21 @@ def test_eval_and_table(tiny_run, run_copy, tmp_path):
     assert abs(float(dv3["Cut tree mean"]) - sum(steps) / 2) < 1e-3
     png = out / "learning_curves.png"
     assert png.exists() and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_eval_on_the_task_defaults_of_a_variant_run(run_copy):
+    """A run trained on a variant (here 50-step episodes) is played on the task's own spawn rule and
+    1,000-step limit, into its own file: the run's eval.json, which tables read, is kept."""
+    from cpp_mujoco.evaluation.evaluate import eval_path
+
+    assert eval_path(run_copy, "mode", task_defaults=True).name == "eval-task.json"
+    assert eval_path(run_copy, "sample", task_defaults=True).name == "eval-task-sample.json"
+    protocol = (run_copy / "eval.json").read_text()
+    result = cli(["eval", str(run_copy), "--episodes", "1", "--parallel", "1", "--task-defaults"])
+    assert result.returncode == 0, result.stdout + result.stderr
+    ev = json.loads((run_copy / "eval-task.json").read_text())
+    assert ev["protocol"]["max_steps"] == 1000 and ev["protocol"]["spawn_distance"] is None
+    episode = ev["per_episode"][0]
+    assert episode["success"] or episode["steps"] == 1000      # not the run's 50-step limit
+    assert json.loads(protocol)["protocol"]["max_steps"] == 50
+    assert (run_copy / "eval.json").read_text() == protocol and "eval-task.json" in result.stdout

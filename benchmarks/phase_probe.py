@@ -1,0 +1,160 @@
+"""Does the PACC phase a CPP actor is conditioned on change what it achieves?
+
+    MUJOCO_GL=egl python benchmarks/phase_probe.py \\
+        --checkpoint runs/learning_close_tr64h10/HarvestLog-v0-cpp-0/checkpoints/ckpt-000014000 \\
+        --episodes 40 --modes sample --phases own explore complete --seeds eval train
+
+CPP's actor and world model take the PACC phase as input (the one-hot eta(phi) of Eqs. 2 and 14),
+so the same weights can act differently in training and in evaluation when the phases there
+differ: evaluation starts its cognition stack from a copy of the run's memories on held-out seeds.
+This plays episodes of one checkpoint (its cognition stack, as `cpp-mujoco eval` does) under each
+condition:
+
+- ``own``: the phase PACC computes (the evaluation protocol);
+- ``explore`` / ``approach`` / ``complete``: that phase forced into the policy's and world model's
+  conditioning on every step (the memory context c_t is left as computed);
+
+on the held-out eval seeds or on the run's own training seeds (episodes 0.. of env 0's schedule),
+with the actor's mode or its samples. Per condition it reports the success rate and how the
+policy's steps split over the phases; beside them, the split the run logged in training over the
+2,000 env steps before the checkpoint (``cpp/phase_*`` in metrics.jsonl).
+
+Writes ``benchmarks/results/phase_probe.{json,md}`` (or ``--out``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from cpp_mujoco.cognition.phase import PHASES, phase_index
+from cpp_mujoco.evaluation.evaluate import load_run_agent, run_episodes, summarize
+from cpp_mujoco.training.agents import Observer
+from cpp_mujoco.training.envs import eval_seeds, make_task_env, train_seed
+from cpp_mujoco.training.logging import metrics_rows
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from report import command_line, write_report  # noqa: E402
+
+RESULTS = Path(__file__).resolve().parent / "results"
+TRAINING_WINDOW = 2_000   # env steps before the checkpoint whose logged phase split is reported
+
+
+class PhaseProbe(Observer):
+    """Wraps the run's observers for evaluation: tallies the phase the policy receives on the
+    active slots and, when `force` is a phase index, overwrites the phase one-hot in the
+    conditioning (wm_cond, and the first entries of ac_cond) before the policy sees it."""
+
+    def __init__(self, inner: list[Observer], force: int | None):
+        self.inner, self.force = inner, force
+        self.counts = np.zeros(len(PHASES), np.int64)
+
+    def evaluator(self, num_envs: int) -> "PhaseProbe":
+        probe = PhaseProbe([o.evaluator(num_envs) for o in self.inner], self.force)
+        probe.counts = self.counts   # the caller reads the tally from this probe
+        probe.policy_keys = tuple(k for e in probe.inner for k in e.policy_keys)
+        probe.needs_prediction = any(e.needs_prediction for e in probe.inner)
+        return probe
+
+    def on_step(self, step: dict[str, np.ndarray], info: dict[str, Any]) -> dict[str, np.ndarray]:
+        out: dict[str, np.ndarray] = {}
+        for e in self.inner:
+            produced = e.on_step(step, info)
+            step.update(produced)
+            out.update(produced)
+        wm = np.asarray(out["wm_cond"]).copy()
+        if self.force is not None:
+            onehot = np.eye(len(PHASES), dtype=wm.dtype)[self.force]
+            wm[:] = onehot
+            ac = np.asarray(out["ac_cond"]).copy()
+            ac[:, :len(PHASES)] = onehot
+            out.update(wm_cond=wm, ac_cond=ac)
+        active = np.asarray(step["active"], bool)
+        self.counts += np.bincount(wm[active].argmax(1), minlength=len(PHASES))
+        return out
+
+    def on_policy(self, step: dict[str, np.ndarray], agent_info: dict[str, Any]) -> None:
+        for e in self.inner:
+            e.on_policy(step, agent_info)
+
+
+def training_phases(run: Path, step: int) -> dict[str, float] | None:
+    """The phase split the run logged over the TRAINING_WINDOW env steps before `step`."""
+    rows = [r for r in metrics_rows(run / "metrics.jsonl")
+            if r.get("kind") == "train" and step - TRAINING_WINDOW < r["step"] <= step and "cpp/phase_explore" in r]
+    if not rows:
+        return None
+    return {p: float(np.mean([r[f"cpp/phase_{p}"] for r in rows])) for p in PHASES}
+
+
+def markdown(report: dict) -> str:
+    lines = [f"# Phase probe: {report['checkpoint']} ({report['step']} env steps)", "",
+             f"`{report['command']}`", "",
+             f"{report['episodes']} episodes per condition, {report['max_steps']} steps at most; the phase "
+             "split is over the policy's steps.", "",
+             "| seeds | actions | phase given to the policy | success | steps to success | "
+             + " | ".join(f"{p} steps" for p in PHASES) + " |",
+             "|---|---|---|---|---|" + "---|" * len(PHASES)]
+    for c in report["conditions"]:
+        split = " | ".join(f"{100 * c['phase_split'][p]:.0f} %" for p in PHASES)
+        lines.append(f"| {c['seeds']} | {c['actions']} | {c['phase']} | {c['success_rate']:.0f} % | "
+                     f"{c['steps_to_success']:.0f} | {split} |")
+    train = report["training_phase_split"]
+    if train:
+        split = " | ".join(f"{100 * train[p]:.0f} %" for p in PHASES)
+        lines.append(f"| training, the {TRAINING_WINDOW} env steps before the checkpoint | sample | own | | | {split} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--checkpoint", required=True, help="a CPP run directory (its latest checkpoint) or checkpoint folder")
+    p.add_argument("--episodes", type=int, default=40)
+    p.add_argument("--parallel", type=int, default=5)
+    p.add_argument("--modes", nargs="+", choices=["mode", "sample"], default=["sample"])
+    p.add_argument("--phases", nargs="+", choices=["own", *PHASES], default=["own", *PHASES])
+    p.add_argument("--seeds", nargs="+", choices=["eval", "train"], default=["eval"],
+                   help="held-out eval seeds, or the run's own training seeds (env 0, episodes 0..)")
+    p.add_argument("--out", default=str(RESULTS / "phase_probe"), help="output path without suffix")
+    args = p.parse_args(argv)
+    torch.set_num_threads(1)
+    t0 = time.time()
+    cfg, built, ck, manifest = load_run_agent(args.checkpoint)
+    if not any("wm_cond" in o.policy_keys for o in built.observers):
+        raise SystemExit(f"{args.checkpoint}: agent {cfg.agent} has no PACC phase to probe")
+    seed_lists = {"eval": eval_seeds(args.episodes),
+                  "train": [train_seed(cfg.seed, 0, k) for k in range(args.episodes)]}
+    conditions = []
+    for seeds in args.seeds:
+        for mode in args.modes:
+            for phase in args.phases:
+                probe = PhaseProbe(built.observers, None if phase == "own" else phase_index(phase))
+                torch.manual_seed(0)
+                results = run_episodes(built.agent, lambda: make_task_env(cfg), seed_lists[seeds], args.parallel,
+                                       mode, [probe])
+                total = max(int(probe.counts.sum()), 1)
+                row = {"seeds": seeds, "actions": mode, "phase": phase, **summarize(results),
+                       "policy_steps": int(probe.counts.sum()), "phase_split": {p: int(n) / total for p, n in zip(PHASES, probe.counts)},
+                       "successes": [r["seed"] for r in results if r["success"]]}
+                conditions.append(row)
+                print(f"{seeds} {mode} {phase}: {row['success_rate']:.0f} % "
+                      f"{row['phase_split']} {time.time() - t0:.0f}s", flush=True)
+    env = make_task_env(cfg)
+    limit = env.spec.max_episode_steps
+    env.close()
+    report = {"command": command_line("phase_probe.py", argv), "checkpoint": str(ck), "step": manifest.get("step"),
+              "episodes": args.episodes, "max_steps": limit, "conditions": conditions,
+              "training_phase_split": training_phases(Path(cfg.logdir), int(manifest.get("step", 0))),
+              "wall_s": time.time() - t0}
+    print(markdown(report))
+    write_report(args.out, report, markdown(report))
+
+
+if __name__ == "__main__":
+    main()
