@@ -52,8 +52,11 @@ def test_two_jobs_on_local_ray_are_run_and_collected(tmp_path):
     assert "| HarvestLog-v0-dreamerv3-1 | max_episode_steps=50 | 160 |" in (out / "learning.md").read_text()
 
     # Rerunning the sweep resumes: finished runs are not trained again. A sampled-policy evaluation
-    # written in between is collected beside the protocol's.
+    # and one on the task itself (not the runs' 50-step variant) written in between are collected
+    # beside the protocol's, the second with the random policy on the task itself.
     result = cli(["eval", str(tmp_path / "runs" / "HarvestLog-v0-dreamerv3-1"), "--episodes", "1", "--mode", "sample"])
+    assert result.returncode == 0, result.stdout + result.stderr
+    result = cli(["eval", str(tmp_path / "runs" / "HarvestLog-v0-dreamerv3-0"), "--episodes", "1", "--task-defaults"])
     assert result.returncode == 0, result.stdout + result.stderr
     again = sweep(tmp_path)
     assert again.returncode == 0, again.stdout[-3000:] + again.stderr[-3000:]
@@ -63,6 +66,12 @@ def test_two_jobs_on_local_ray_are_run_and_collected(tmp_path):
     assert rows["HarvestLog-v0-dreamerv3-0"]["sampled_episodes"] is None
     assert rows["HarvestLog-v0-dreamerv3-1"]["sampled_episodes"] == 1
     assert (out / "runs" / "HarvestLog-v0-dreamerv3-1" / "eval-sample.json").exists()
+    assert rows["HarvestLog-v0-dreamerv3-1"]["on_task_episodes"] is None
+    assert rows["HarvestLog-v0-dreamerv3-0"]["on_task_episodes"] == 1
+    assert (out / "runs" / "HarvestLog-v0-dreamerv3-0" / "eval-task.json").exists()
+    random = {r.get("max_episode_steps"): r for r in json.loads((out / "random.json").read_text())}
+    assert set(random) == {50, None} and random[None]["length"] > 50   # the task's own 1,000-step limit
+    assert "| HarvestLog-v0-dreamerv3-0 | max_episode_steps=50 | 160 | 2 |" in (out / "learning.md").read_text()
 
 
 def test_extra_train_arguments_name_each_job():
