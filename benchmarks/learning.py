@@ -11,11 +11,12 @@ run from its last checkpoint and skips finished ones (`train` itself does that),
 process dies is retried once by Ray, resuming the same way.
 
 When all jobs are done the results are collected into `--out`: each run's config.json, eval.json
-and metrics.jsonl (not its checkpoints), and eval-sample.json / eval-task.json where `cpp-mujoco
-eval --mode sample` / `--task-defaults` wrote them, under `runs/`, Tables 2-4 and learning curves built by
-`cpp-mujoco table` under `tables/`, the uniform random policy evaluated on the same held-out seeds
-(`random.json`; on each run's env, and on the task itself where a run was played there), and `learning.json` / `learning.md` (per run: eval success, steps to success,
-the training episodes' successes, training throughput, wall time; the exact command).
+and metrics.jsonl (not its checkpoints), and eval-sample.json / eval-task[-sample].json where
+`cpp-mujoco eval --mode sample` / `--task-defaults` wrote them, under `runs/`; Tables 2-4 and
+learning curves built by `cpp-mujoco table` under `tables/`; the uniform random policy evaluated on
+the same held-out seeds (`random.json`: on each run's env, and on the task itself where a run was
+played there); and `learning.json` / `learning.md` (per run: eval success, steps to success, the
+training episodes' successes, training throughput, wall time; the exact command).
 """
 
 from __future__ import annotations
@@ -34,9 +35,11 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 COPIED = ("config.json", "eval.json", "metrics.jsonl")
-# Copied too where they exist: `cpp-mujoco eval --mode sample` (the sampled policy) and
-# `cpp-mujoco eval --task-defaults` (a variant's run played on the task itself).
-EXTRA_EVALS = {"sampled": "eval-sample.json", "on_task": "eval-task.json"}
+# Copied too where they exist, each with a table column: `cpp-mujoco eval --mode sample` (the
+# sampled policy) and `--task-defaults` (a variant's run played on the task itself).
+EXTRA_EVALS = {"sampled": ("eval-sample.json", "sampled policy"),
+               "on_task": ("eval-task.json", "on the task itself"),
+               "on_task_sampled": ("eval-task-sample.json", "on the task itself, sampled")}
 SUMMARY = ("success_rate", "steps_to_success", "return")
 ENV_OVERRIDES = ("spawn_distance", "max_episode_steps")  # TrainConfig fields that change the task's env
 
@@ -168,7 +171,7 @@ def collect(jobs: list[Job], results: list[dict], out: Path, command: str, rando
     for job in jobs:
         dst = runs_out / job.name
         dst.mkdir(parents=True, exist_ok=True)
-        extra = {key: name for key, name in EXTRA_EVALS.items() if (Path(job.logdir) / name).exists()}
+        extra = {key: name for key, (name, _) in EXTRA_EVALS.items() if (Path(job.logdir) / name).exists()}
         for name in COPIED + tuple(extra.values()):
             shutil.copy2(Path(job.logdir) / name, dst / name)
         extra_fields = {}   # per optional evaluation: success rate and episodes, None where not run
@@ -188,11 +191,12 @@ def collect(jobs: list[Job], results: list[dict], out: Path, command: str, rando
                      **training_successes(dst / "metrics.jsonl"),
                      **training_throughput(dst / "metrics.jsonl", config["prefill"]), "job_seconds": seconds,
                      "init_from": config.get("init_from")})
-    if any(r["on_task_episodes"] for r in rows):   # the task itself, the reference of those evals
+    if any(r["on_task_episodes"] or r["on_task_sampled_episodes"] for r in rows):   # their reference: the task itself
         for config in list(configs.values()):
             plain = {**config, **{k: None for k in ENV_OVERRIDES}}
             configs.setdefault(json.dumps([plain["task"], {}], sort_keys=True), plain)
-    episodes = (max(max(r["eval_episodes"], r["on_task_episodes"] or 0) for r in rows) if random_episodes < 0
+    episodes = (max(max(r["eval_episodes"], r["on_task_episodes"] or 0, r["on_task_sampled_episodes"] or 0)
+                    for r in rows) if random_episodes < 0
                 else random_episodes)
     baselines = [random_baseline(configs[key], episodes) for key in sorted(configs)]
     (out / "random.json").write_text(json.dumps(baselines, indent=2))
@@ -208,16 +212,16 @@ def collect(jobs: list[Job], results: list[dict], out: Path, command: str, rando
                                                               for b in baselines]}, indent=2))
     md = [f"# Learning benchmark\n\nCommand: `{command}`\n",
           "| run | env overrides | env steps | eval episodes | success (%) | steps to success | return | "
-          "sampled policy: success (%) / episodes | on the task itself: success (%) / episodes | "
-          "training episodes: successes / all | env steps/s | updates/s | wall (min) | initialised from |",
-          "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+          + "".join(f"{header}: success (%) / episodes | " for _, header in EXTRA_EVALS.values())
+          + "training episodes: successes / all | env steps/s | updates/s | wall (min) | initialised from |",
+          "|---|---|---|---|---|---|---|" + "---|" * len(EXTRA_EVALS) + "---|---|---|---|---|"]
     for r in rows:
         wall = f"{r['job_seconds'] / 60:.1f}" if r["job_seconds"] else "-"
-        sampled, on_task = ("-" if r[f"{key}_episodes"] is None else
-                            f"{r[f'{key}_success_rate']:.1f} / {r[f'{key}_episodes']}" for key in EXTRA_EVALS)
+        extra = "".join("- | " if r[f"{key}_episodes"] is None else
+                        f"{r[f'{key}_success_rate']:.1f} / {r[f'{key}_episodes']} | " for key in EXTRA_EVALS)
         training = f"{r['training_successes']} / {r['training_episodes']}" if "training_episodes" in r else "-"
         md.append(f"| {r['run']} | {overrides(r)} | {r['env_steps']} | {r['eval_episodes']} | {r['success_rate']:.1f} | "
-                  f"{r['steps_to_success']:.0f} | {r['return']:.3f} | {sampled} | {on_task} | {training} | "
+                  f"{r['steps_to_success']:.0f} | {r['return']:.3f} | {extra}{training} | "
                   f"{r.get('env_steps_per_s', float('nan')):.2f} | "
                   f"{r.get('updates_per_s', float('nan')):.3f} | {wall} | {r['init_from'] or '-'} |")
     md += ["", "Uniform random policy on the same held-out seeds (and the runs' env overrides, if any):", "",

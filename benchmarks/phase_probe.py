@@ -108,13 +108,15 @@ def markdown(report: dict) -> str:
     train = report["training_phase_split"]
     if train:
         split = " | ".join(f"{100 * train[p]:.0f} %" for p in PHASES)
-        lines.append(f"| training, the {TRAINING_WINDOW} env steps before the checkpoint | sample | own | | | {split} |")
+        lines.append(f"| training, the {TRAINING_WINDOW} env steps before the checkpoint | sample | own | | "
+                     f"| {split} |")
     return "\n".join(lines) + "\n"
 
 
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--checkpoint", required=True, help="a CPP run directory (its latest checkpoint) or checkpoint folder")
+    p.add_argument("--checkpoint", required=True,
+                   help="a CPP run directory (its latest checkpoint) or checkpoint folder")
     p.add_argument("--episodes", type=int, default=40)
     p.add_argument("--parallel", type=int, default=5)
     p.add_argument("--modes", nargs="+", choices=["mode", "sample"], default=["sample"])
@@ -138,9 +140,10 @@ def main(argv: list[str] | None = None) -> None:
                 torch.manual_seed(0)
                 results = run_episodes(built.agent, lambda: make_task_env(cfg), seed_lists[seeds], args.parallel,
                                        mode, [probe])
-                total = max(int(probe.counts.sum()), 1)
+                total = int(probe.counts.sum())
                 row = {"seeds": seeds, "actions": mode, "phase": phase, **summarize(results),
-                       "policy_steps": int(probe.counts.sum()), "phase_split": {p: int(n) / total for p, n in zip(PHASES, probe.counts)},
+                       "policy_steps": total,
+                       "phase_split": {p: int(n) / max(total, 1) for p, n in zip(PHASES, probe.counts)},
                        "successes": [r["seed"] for r in results if r["success"]]}
                 conditions.append(row)
                 print(f"{seeds} {mode} {phase}: {row['success_rate']:.0f} % "

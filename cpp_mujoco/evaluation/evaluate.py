@@ -164,8 +164,8 @@ def evaluate_run(run: str | Path, episodes: int = 100, parallel: int = 8, checkp
     env = make_task_env(cfg)
     limit = max_steps(env)
     env.close()
-    return write_report(Path(out) if out else eval_path(run, mode, task_defaults), cfg, path, manifest["step"], episodes, mode,
-                        limit, summarize(results), results, time.time() - t0)
+    return write_report(Path(out) if out else eval_path(run, mode, task_defaults), cfg, path, manifest["step"],
+                        episodes, mode, limit, summarize(results), results, time.time() - t0)
 
 
 def write_report(out: Path, cfg, checkpoint, env_steps: int, episodes: int, mode: str, limit: int,
