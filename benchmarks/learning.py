@@ -171,12 +171,14 @@ def collect(jobs: list[Job], results: list[dict], out: Path, command: str, rando
     for job in jobs:
         dst = runs_out / job.name
         dst.mkdir(parents=True, exist_ok=True)
-        extra = {key: name for key, (name, _) in EXTRA_EVALS.items() if (Path(job.logdir) / name).exists()}
-        for name in COPIED + tuple(extra.values()):
+        for name in COPIED:
             shutil.copy2(Path(job.logdir) / name, dst / name)
         extra_fields = {}   # per optional evaluation: success rate and episodes, None where not run
-        for key in EXTRA_EVALS:
-            ev = json.loads((dst / extra[key]).read_text()) if key in extra else None
+        for key, (name, _) in EXTRA_EVALS.items():
+            ev = None
+            if (Path(job.logdir) / name).exists():
+                shutil.copy2(Path(job.logdir) / name, dst / name)
+                ev = json.loads((dst / name).read_text())
             extra_fields[f"{key}_success_rate"] = ev and ev["success_rate"]
             extra_fields[f"{key}_episodes"] = ev and ev["protocol"]["episodes"]
         config = json.loads((dst / "config.json").read_text())
@@ -191,13 +193,13 @@ def collect(jobs: list[Job], results: list[dict], out: Path, command: str, rando
                      **training_successes(dst / "metrics.jsonl"),
                      **training_throughput(dst / "metrics.jsonl", config["prefill"]), "job_seconds": seconds,
                      "init_from": config.get("init_from")})
-    if any(r["on_task_episodes"] or r["on_task_sampled_episodes"] for r in rows):   # their reference: the task itself
+    # Episodes played on the task itself (eval-task*.json) get the random policy there as reference.
+    on_task = [r[f"{key}_episodes"] or 0 for r in rows for key in ("on_task", "on_task_sampled")]
+    if any(on_task):
         for config in list(configs.values()):
             plain = {**config, **{k: None for k in ENV_OVERRIDES}}
             configs.setdefault(json.dumps([plain["task"], {}], sort_keys=True), plain)
-    episodes = (max(max(r["eval_episodes"], r["on_task_episodes"] or 0, r["on_task_sampled_episodes"] or 0)
-                    for r in rows) if random_episodes < 0
-                else random_episodes)
+    episodes = max([r["eval_episodes"] for r in rows] + on_task) if random_episodes < 0 else random_episodes
     baselines = [random_baseline(configs[key], episodes) for key in sorted(configs)]
     (out / "random.json").write_text(json.dumps(baselines, indent=2))
     source = f"Command: `{command}`"
@@ -217,11 +219,11 @@ def collect(jobs: list[Job], results: list[dict], out: Path, command: str, rando
           "|---|---|---|---|---|---|---|" + "---|" * len(EXTRA_EVALS) + "---|---|---|---|---|"]
     for r in rows:
         wall = f"{r['job_seconds'] / 60:.1f}" if r["job_seconds"] else "-"
-        extra = "".join("- | " if r[f"{key}_episodes"] is None else
-                        f"{r[f'{key}_success_rate']:.1f} / {r[f'{key}_episodes']} | " for key in EXTRA_EVALS)
+        extra_cells = "".join("- | " if r[f"{key}_episodes"] is None else
+                              f"{r[f'{key}_success_rate']:.1f} / {r[f'{key}_episodes']} | " for key in EXTRA_EVALS)
         training = f"{r['training_successes']} / {r['training_episodes']}" if "training_episodes" in r else "-"
         md.append(f"| {r['run']} | {overrides(r)} | {r['env_steps']} | {r['eval_episodes']} | {r['success_rate']:.1f} | "
-                  f"{r['steps_to_success']:.0f} | {r['return']:.3f} | {extra}{training} | "
+                  f"{r['steps_to_success']:.0f} | {r['return']:.3f} | {extra_cells}{training} | "
                   f"{r.get('env_steps_per_s', float('nan')):.2f} | "
                   f"{r.get('updates_per_s', float('nan')):.3f} | {wall} | {r['init_from'] or '-'} |")
     md += ["", "Uniform random policy on the same held-out seeds (and the runs' env overrides, if any):", "",

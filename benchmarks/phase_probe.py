@@ -25,6 +25,7 @@ Writes ``benchmarks/results/phase_probe.{json,md}`` (or ``--out``).
 from __future__ import annotations
 
 import argparse
+import itertools
 import sys
 import time
 from pathlib import Path
@@ -36,7 +37,7 @@ import torch
 from cpp_mujoco.cognition.phase import PHASES, phase_index
 from cpp_mujoco.evaluation.evaluate import load_run_agent, run_episodes, summarize
 from cpp_mujoco.training.agents import Observer
-from cpp_mujoco.training.envs import eval_seeds, make_task_env, train_seed
+from cpp_mujoco.training.envs import eval_seeds, make_task_env, max_steps, train_seed
 from cpp_mujoco.training.logging import metrics_rows
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -133,23 +134,19 @@ def main(argv: list[str] | None = None) -> None:
     seed_lists = {"eval": eval_seeds(args.episodes),
                   "train": [train_seed(cfg.seed, 0, k) for k in range(args.episodes)]}
     conditions = []
-    for seeds in args.seeds:
-        for mode in args.modes:
-            for phase in args.phases:
-                probe = PhaseProbe(built.observers, None if phase == "own" else phase_index(phase))
-                torch.manual_seed(0)
-                results = run_episodes(built.agent, lambda: make_task_env(cfg), seed_lists[seeds], args.parallel,
-                                       mode, [probe])
-                total = int(probe.counts.sum())
-                row = {"seeds": seeds, "actions": mode, "phase": phase, **summarize(results),
-                       "policy_steps": total,
-                       "phase_split": {p: int(n) / max(total, 1) for p, n in zip(PHASES, probe.counts)},
-                       "successes": [r["seed"] for r in results if r["success"]]}
-                conditions.append(row)
-                print(f"{seeds} {mode} {phase}: {row['success_rate']:.0f} % "
-                      f"{row['phase_split']} {time.time() - t0:.0f}s", flush=True)
+    for seeds, mode, phase in itertools.product(args.seeds, args.modes, args.phases):
+        probe = PhaseProbe(built.observers, None if phase == "own" else phase_index(phase))
+        torch.manual_seed(0)
+        results = run_episodes(built.agent, lambda: make_task_env(cfg), seed_lists[seeds], args.parallel, mode, [probe])
+        total = int(probe.counts.sum())
+        row = {"seeds": seeds, "actions": mode, "phase": phase, **summarize(results), "policy_steps": total,
+               "phase_split": {p: int(n) / max(total, 1) for p, n in zip(PHASES, probe.counts)},
+               "successes": [r["seed"] for r in results if r["success"]]}
+        conditions.append(row)
+        print(f"{seeds} {mode} {phase}: {row['success_rate']:.0f} % {row['phase_split']} {time.time() - t0:.0f}s",
+              flush=True)
     env = make_task_env(cfg)
-    limit = env.spec.max_episode_steps
+    limit = max_steps(env)
     env.close()
     report = {"command": command_line("phase_probe.py", argv), "checkpoint": str(ck), "step": manifest.get("step"),
               "episodes": args.episodes, "max_steps": limit, "conditions": conditions,
