@@ -66,6 +66,9 @@ class TrainConfig:
     replay_capacity: int | None = None    # steps kept in replay (default min(steps, 1e6))
     init_from: str | None = None          # a run or checkpoint whose agent (networks, optimisers) this run
                                           # starts from: a curriculum stage (docs/decisions.md "`init_from`")
+    init_replay: bool = False             # with init_from: also start with that checkpoint's replay, so the
+                                          # model keeps training on the earlier stage's episodes (rehearsal;
+                                          # docs/decisions.md "`init_replay`")
     rewarded_fraction: float = 0.0        # share of each replay batch drawn around rewarded steps
                                           # (0: uniform, DreamerV3; docs/decisions.md "`rewarded_fraction`")
     rewarded_beta: float = 1.0            # importance-weight exponent for those batches (1: the world
@@ -281,6 +284,8 @@ def resolve(cfg: TrainConfig, agent_overrides: dict[str, Any] | None = None) -> 
     elif cfg.intrinsic and cfg.task.startswith("dmc/"):
         raise ValueError(f"intrinsic=true needs an affordance model, which dmc tasks do not have ({cfg.task}); "
                          f"set intrinsic=false or leave it unset")
+    if cfg.init_replay and not cfg.init_from:
+        raise ValueError("init_replay=true carries the replay of init_from's checkpoint; set init_from too")
     for name in ("rewarded_fraction", "rewarded_beta"):
         if not 0.0 <= getattr(cfg, name) <= 1.0:
             raise ValueError(f"{name} must be in [0, 1], got {getattr(cfg, name)}")

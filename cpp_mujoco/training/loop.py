@@ -101,21 +101,29 @@ class Trainer:
 
     def _warm_start(self, source: str) -> Path:
         """Load the agent of another run's checkpoint (the newest of a run directory, or the one
-        named): networks, optimisers and return normalisers. Replay, counters and the observers'
-        state (cognition memory, feature statistics) start fresh: they belong to the other run's
-        episodes. Refuses another agent or an agent config that differs, before loading anything."""
+        named): networks, optimisers and return normalisers, and with `init_replay` its replay's
+        steps. Counters and the observers' state (cognition memory, feature statistics) start fresh:
+        they belong to the other run's env streams. Refuses another agent, an agent config that
+        differs, or (with `init_replay`) a replay that does not fit; the run then does not start."""
         try:
             found = ckpt.find(source)
         except ValueError as e:
             raise ValueError(f"init_from={source}: no checkpoint there ({e})") from None
-        manifest, state, _ = ckpt.load(found, with_replay=False)
+        manifest, state, replay = ckpt.load(found, with_replay=self.cfg.init_replay)
         saved_agent = manifest["config"]["agent"]
         if saved_agent != self.cfg.agent:
             raise IncompatibleConfig(f"init_from={found} holds a {saved_agent!r} agent; this run trains {self.cfg.agent!r}")
+        if self.cfg.init_replay and replay is None:
+            raise IncompatibleConfig(f"init_replay: {found} holds no replay; nothing was loaded")
         try:
             self.agent.load_state_dict(state["agent"])
         except ValueError as e:
             raise IncompatibleConfig(f"init_from={found}: {e}; nothing was loaded") from None
+        if replay is not None:
+            try:
+                self.replay.extend(replay)
+            except ValueError as e:
+                raise IncompatibleConfig(f"init_replay from {found}: {e}") from None
         return found
 
     def setup(self) -> None:

@@ -149,6 +149,29 @@ class Replay:
                 "count": self.count.copy(), "total": self.total, "cap": self.cap,
                 "rng": self.rng.bit_generator.state}
 
+    def extend(self, state: dict[str, Any]) -> int:
+        """Append another replay's steps (its `state_dict`, e.g. a curriculum stage's checkpoint)
+        after this one's, stream by stream and oldest first; keeps the newest `cap` of each stream
+        when they do not all fit. Returns the steps added. The next step this run writes starts an
+        episode (the driver marks is_first), so no window joins the two runs' episodes unmarked."""
+        fields = {k: (tuple(v.shape[2:]), v.dtype) for k, v in state["data"].items()}
+        if fields != self.spec or len(state["count"]) != self.num_envs:
+            raise ValueError(f"replay to extend from does not fit: {len(state['count'])} streams of fields "
+                             f"{fields}, this replay has {self.num_envs} of {self.spec}")
+        added = 0
+        for env, (count, pos) in enumerate(zip(state["count"], state["pos"])):
+            oldest = pos if count == state["cap"] else 0
+            src = (oldest + np.arange(count)) % state["cap"]
+            src = src[len(src) - min(len(src), self.cap):]
+            dst = (self.pos[env] + np.arange(len(src))) % self.cap
+            for k, arr in self.data.items():
+                arr[env, dst] = state["data"][k][env, src]
+            self.pos[env] = (self.pos[env] + len(src)) % self.cap
+            self.count[env] = min(self.count[env] + len(src), self.cap)
+            added += len(src)
+        self.total += added
+        return added
+
     def load_state_dict(self, state: dict[str, Any]) -> None:
         if int(state["cap"]) != self.cap or set(state["data"]) != set(self.data):
             raise ValueError(f"replay checkpoint does not fit: capacity {state['cap']} vs {self.cap}, "

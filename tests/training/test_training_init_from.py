@@ -2,6 +2,7 @@
 
 import json
 
+import numpy as np
 import pytest
 import torch
 from training_helpers import TINY
@@ -37,6 +38,27 @@ def test_init_from_loads_the_agent_and_starts_everything_else_fresh(tiny_run, tm
     named.setup()
     assert named.initialised_from == str(newest)
     named.close()
+
+
+def test_init_replay_also_starts_with_the_source_replay(tiny_run, tmp_path):
+    source = tiny_run[0]
+    manifest, state, saved_replay = ckpt.load(ckpt.latest(source / "checkpoints"))
+    t = trainer(tmp_path / "stage2", "--set", f"init_from={source}", "--set", "init_replay=true",
+                "--set", "replay_capacity=2000")
+    t.setup()
+    try:
+        assert len(t.replay) == int(saved_replay["count"].sum()) > 0
+        np.testing.assert_array_equal(t.replay.recent(0, len(t.replay))["reward"][0],
+                                      saved_replay["data"]["reward"][0, :len(t.replay)])
+        assert t.counters["env_steps"] == 0
+    finally:
+        t.close()
+    # Without init_from there is nothing to carry; a checkpoint without a replay is refused.
+    with pytest.raises(ValueError, match="set init_from too"):
+        trainer(tmp_path / "a", "--set", "init_replay=true")
+    bare = ckpt.save(tmp_path / "bare", 240, state, None, manifest["config"])
+    with pytest.raises(IncompatibleConfig, match="holds no replay; nothing was loaded"):
+        trainer(tmp_path / "b", "--set", f"init_from={bare}", "--set", "init_replay=true").setup()
 
 
 def test_init_from_refuses_another_agent_or_config_and_a_missing_checkpoint(tiny_run, tmp_path):

@@ -116,3 +116,33 @@ def test_rewarded_fraction_falls_back_to_uniform_and_is_checked():
         Replay(SPEC, capacity=60, num_envs=2, length=8, rewarded_fraction=1.5)
     with pytest.raises(ValueError, match=r"rewarded_beta must be in \[0, 1\]"):
         Replay(SPEC, capacity=60, num_envs=2, length=8, rewarded_fraction=0.5, rewarded_beta=2.0)
+
+
+@pytest.mark.parametrize("source_steps", [12, 50])  # the source ring not wrapped, and wrapped
+def test_extend_appends_another_replays_steps_oldest_first(source_steps):
+    source = Replay(SPEC, capacity=40, num_envs=2, length=4, seed=0)
+    fill(source, source_steps, 2)
+    state = source.state_dict()
+    kept = min(source_steps, 20)  # 20 steps per stream in the source ring
+    replay = Replay(SPEC, capacity=60, num_envs=2, length=4, seed=1)
+    fill(replay, 3, 2)
+    assert replay.extend(state) == 2 * kept and len(replay) == 2 * (3 + kept) and replay.total == 2 * (3 + kept)
+    for env in range(2):
+        stream = replay.recent(env, 3 + kept)["obs"][0]
+        np.testing.assert_array_equal(stream[:, 0], np.r_[0:3, source_steps - kept:source_steps])
+        assert (stream[:, 1] == env).all()
+    # A smaller replay keeps the newest steps of each stream.
+    small = Replay(SPEC, capacity=16, num_envs=2, length=4)
+    assert small.extend(state) == 16
+    np.testing.assert_array_equal(small.recent(0, 8)["obs"][0, :, 0], np.arange(source_steps - 8, source_steps))
+
+
+def test_extend_refuses_a_replay_that_does_not_fit():
+    source = Replay(SPEC, capacity=40, num_envs=2, length=4)
+    fill(source, 10, 2)
+    other_fields = Replay({**SPEC, "obs": ((3,), np.float32)}, capacity=40, num_envs=2, length=4)
+    other_envs = Replay(SPEC, capacity=40, num_envs=1, length=4)
+    for replay in (other_fields, other_envs):
+        with pytest.raises(ValueError, match="does not fit"):
+            replay.extend(source.state_dict())
+        assert len(replay) == 0
