@@ -162,7 +162,7 @@ class Replay:
         for env, (count, pos) in enumerate(zip(state["count"], state["pos"])):
             oldest = pos if count == state["cap"] else 0
             src = (oldest + np.arange(count)) % state["cap"]
-            src = src[len(src) - min(len(src), self.cap):]
+            src = src[-self.cap:]  # the newest, where they do not all fit
             dst = (self.pos[env] + np.arange(len(src))) % self.cap
             for k, arr in self.data.items():
                 arr[env, dst] = state["data"][k][env, src]
