@@ -29,7 +29,7 @@ import numpy as np
 import torch
 
 from .behavior import ActorCritic, Trajectory
-from .config import PRECISIONS, RUNTIME_FIELDS, AgentConfig, from_dict, to_dict
+from .config import PRECISIONS, RUNTIME_FIELDS, TUNABLE_FIELDS, AgentConfig, flat_dict, from_dict, to_dict
 from .optim import Optimizer
 from .rssm import Latent
 from .world_model import WorldModel
@@ -257,11 +257,13 @@ class Agent:
                 "behavior": self.behavior.state_dict(), "wm_opt": self.wm_opt.state_dict(),
                 "actor_opt": self.actor_opt.state_dict(), "critic_opt": self.critic_opt.state_dict()}
 
-    def load_state_dict(self, state: dict[str, Any]) -> None:
+    def load_state_dict(self, state: dict[str, Any], warm_start: bool = False) -> None:
         """Load a checkpoint; raises ValueError, loading nothing, when its config differs beyond
-        the runtime fields and the seed (loaded weights replace what the seed initialised)."""
-        saved, mine = to_dict(from_dict(AgentConfig, state["config"])), to_dict(self.config)
-        diff = sorted(k for k in mine if k not in (*RUNTIME_FIELDS, "seed") and saved[k] != mine[k])
+        the runtime fields and the seed (loaded weights replace what the seed initialised) and,
+        for a `warm_start` (a new run initialised from another's agent), the TUNABLE_FIELDS."""
+        saved, mine = flat_dict(from_dict(AgentConfig, state["config"])), flat_dict(self.config)
+        free = {*RUNTIME_FIELDS, "seed", *(TUNABLE_FIELDS if warm_start else ())}
+        diff = sorted(k for k in mine if k not in free and saved.get(k) != mine[k])
         if diff:
             raise ValueError(f"checkpoint config differs in {diff}")
         self.wm.load_state_dict(state["world_model"])

@@ -23,6 +23,16 @@ PRECISIONS: tuple[str, ...] = typing.get_args(Precision)
 # AgentConfig fields that may differ between a checkpoint and the run that loads or resumes it:
 # how the numbers are computed, not what is learned.
 RUNTIME_FIELDS = ("device", "compile", "precision")
+# Dotted AgentConfig fields a warm start (`init_from`, a new curriculum stage) may change as well:
+# how the agent trains, not the shape of its networks or of its optimiser state. The optimisers
+# take their learning rates and eps from the loading run's config. Resuming requires them equal.
+TUNABLE_FIELDS = (
+    "wm_opt.lr", "wm_opt.eps", "wm_opt.clip", "actor_opt.lr", "actor_opt.eps", "actor_opt.clip",
+    "critic_opt.lr", "critic_opt.eps", "critic_opt.clip", "batch_size", "batch_length", "train_ratio",
+    *(f"behavior.{k}" for k in ("horizon", "gamma", "lam", "entropy", "actor_unimix", "return_low",
+                                "return_high", "return_rate", "return_max_scale", "slow_critic_rate",
+                                "slow_critic_every", "slow_critic_reg")),
+)
 
 
 @dataclass(frozen=True)
@@ -206,6 +216,17 @@ def to_dict(config: Any) -> dict[str, Any]:
             return [plain(v) for v in x]
         return x
     return plain(config)
+
+
+def flat_dict(config: Any) -> dict[str, Any]:
+    """`to_dict` with nested configs flattened to dotted keys ("behavior.entropy"); lists of
+    configs (the heads) stay one value."""
+    def flat(d: dict[str, Any], prefix: str) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for k, v in d.items():
+            out.update(flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
+        return out
+    return flat(to_dict(config), "")
 
 
 def from_dict(cls: type, data: dict[str, Any]) -> Any:

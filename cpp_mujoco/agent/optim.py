@@ -19,7 +19,7 @@ class Optimizer:
         if not lr_scale > 0:
             raise ValueError(f"lr_scale must be > 0, got {lr_scale}")
         self.params = [p for p in params if p.requires_grad]
-        self.cfg = cfg
+        self.cfg, self.lr_scale = cfg, lr_scale
         fast = {id(p) for p in scaled}
         groups = [{"params": self.params}]
         if lr_scale != 1.0 and fast:
@@ -40,4 +40,9 @@ class Optimizer:
         return self.opt.state_dict()
 
     def load_state_dict(self, state: dict) -> None:
+        """Adam's moments and step counts from `state`; lr and eps stay this optimiser's config
+        (torch would restore the saved ones, and a warm start may have changed them)."""
         self.opt.load_state_dict(state)
+        for i, group in enumerate(self.opt.param_groups):
+            group["lr"] = self.cfg.lr * (self.lr_scale if i else 1.0)
+            group["eps"] = self.cfg.eps

@@ -76,7 +76,7 @@ class DreamerV3Agent(Agent):
         state["variant"] = {"agent": self.agent_name, "ls": to_dict(self.variant.ls)}
         return state
 
-    def load_state_dict(self, state: dict[str, Any]) -> None:
+    def load_state_dict(self, state: dict[str, Any], warm_start: bool = False) -> None:
         saved = state.get("variant")
         if saved is not None:
             if saved["agent"] != self.agent_name:
@@ -84,7 +84,7 @@ class DreamerV3Agent(Agent):
             diff = sorted(k for k, v in to_dict(self.variant.ls).items() if saved["ls"].get(k) != v)
             if diff:
                 raise ValueError(f"checkpoint LS-Imagine config differs in {diff}")
-        super().load_state_dict(state)
+        super().load_state_dict(state, warm_start)
 
 
 class LSImagineAgent(DreamerV3Agent):

@@ -104,7 +104,8 @@ class Trainer:
         named): networks, optimisers and return normalisers, and with `init_replay` its replay's
         steps. Counters and the observers' state (cognition memory, feature statistics) start fresh:
         they belong to the other run's env streams. Refuses another agent, an agent config that
-        differs, or (with `init_replay`) a replay that does not fit; the run then does not start."""
+        differs beyond the training hyperparameters (agent.config.TUNABLE_FIELDS), or (with
+        `init_replay`) a replay that does not fit; the run then does not start."""
         try:
             found = ckpt.find(source)
         except ValueError as e:
@@ -116,7 +117,7 @@ class Trainer:
         if self.cfg.init_replay and replay is None:
             raise IncompatibleConfig(f"init_replay: {found} holds no replay; nothing was loaded")
         try:
-            self.agent.load_state_dict(state["agent"])
+            self.agent.load_state_dict(state["agent"], warm_start=True)
         except ValueError as e:
             raise IncompatibleConfig(f"init_from={found}: {e}; nothing was loaded") from None
         if replay is not None:

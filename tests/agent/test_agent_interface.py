@@ -106,6 +106,32 @@ def test_checkpoint_roundtrip_and_compatibility():
     assert clone.train(batch) == expected  # optimiser moments restored too
 
 
+def test_a_warm_start_may_change_training_hyperparameters_but_not_networks():
+    """init_from (a new curriculum stage) may retune how the agent trains; resuming may not."""
+    torch.set_num_threads(1)
+    obs_space, act_space = spaces()
+    debug = dataclasses.replace(preset("debug"), head_lr_scale=10.0)
+    agent = Agent(obs_space, act_space, debug)
+    agent.train(random_batch(np.random.default_rng(0), obs_space))
+    state = agent.state_dict()
+    retuned = dataclasses.replace(debug, behavior=dataclasses.replace(debug.behavior, entropy=3e-5),
+                                  actor_opt=dataclasses.replace(debug.actor_opt, lr=1e-6),
+                                  wm_opt=dataclasses.replace(debug.wm_opt, lr=2e-4))
+    stage2 = Agent(obs_space, act_space, retuned)
+    with pytest.raises(ValueError, match=r"differs in \['actor_opt.lr', 'behavior.entropy', 'wm_opt.lr'\]"):
+        stage2.load_state_dict(state)  # a resume must match
+    stage2.load_state_dict(state, warm_start=True)
+    torch.testing.assert_close(stage2.behavior.state_dict(), agent.behavior.state_dict())
+    # Adam's moments come from the checkpoint, the learning rates from the new config (heads at 10x).
+    assert stage2.actor_opt.opt.state_dict()["state"].keys() == agent.actor_opt.opt.state_dict()["state"].keys()
+    assert [g["lr"] for g in stage2.actor_opt.opt.param_groups] == [1e-6]
+    assert [g["lr"] for g in stage2.wm_opt.opt.param_groups] == pytest.approx([2e-4, 2e-3])
+    narrower = dataclasses.replace(retuned, behavior=dataclasses.replace(
+        retuned.behavior, actor=MLPConfig(layers=1, units=32)))
+    with pytest.raises(ValueError, match=r"differs in \['behavior.actor.units'\]"):
+        Agent(obs_space, act_space, narrower).load_state_dict(state, warm_start=True)
+
+
 @pytest.mark.filterwarnings("ignore:precision='bfloat16' on a CPU without native:UserWarning")
 def test_bfloat16_precision_keeps_parameters_and_outputs_float32():
     torch.set_num_threads(1)

@@ -21,11 +21,13 @@ def test_init_from_loads_the_agent_and_starts_everything_else_fresh(tiny_run, tm
     source = tiny_run[0]
     newest = ckpt.latest(source / "checkpoints")
     saved = ckpt.load(newest, with_replay=False)[1]["agent"]
-    # Another task variant and seed: what a curriculum stage changes.
-    t = trainer(tmp_path / "stage2", "--seed", "3", "--set", f"init_from={source}", "--set", "spawn_distance=[4.6, 7.0]")
+    # Another task variant, seed and training hyperparameters: what a curriculum stage changes.
+    t = trainer(tmp_path / "stage2", "--seed", "3", "--set", f"init_from={source}", "--set", "spawn_distance=[4.6, 7.0]",
+                "--set", "agent.behavior.entropy=1e-5", "--set", "agent.actor_opt.lr=1e-5")
     t.setup()
     try:
         assert t.initialised_from == str(newest) and t.resumed_from is None
+        assert t.agent.config.behavior.entropy == 1e-5 and t.agent.actor_opt.opt.param_groups[0]["lr"] == 1e-5
         for key, value in t.agent.state_dict()["world_model"].items():
             torch.testing.assert_close(value, saved["world_model"][key])
         assert len(t.replay) == 0 and t.counters["env_steps"] == 0 and t.counters["updates"] == 0
@@ -66,7 +68,7 @@ def test_init_from_refuses_another_agent_or_config_and_a_missing_checkpoint(tiny
     with pytest.raises(IncompatibleConfig, match="holds a 'dreamerv3' agent; this run trains 'cpp'"):
         trainer(tmp_path / "a", "--agent", "cpp", "--set", f"init_from={source}").setup()
     other = trainer(tmp_path / "b", "--set", f"init_from={source}", "--set", "agent.world_model.rssm.deter=96")
-    with pytest.raises(IncompatibleConfig, match=r"differs in \['world_model'\]; nothing was loaded"):
+    with pytest.raises(IncompatibleConfig, match=r"differs in \['world_model.rssm.deter'\]; nothing was loaded"):
         other.setup()
     with pytest.raises(ValueError, match="no checkpoint there"):
         trainer(tmp_path / "c", "--set", f"init_from={tmp_path / 'nowhere'}").setup()
