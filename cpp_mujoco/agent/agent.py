@@ -29,7 +29,7 @@ import numpy as np
 import torch
 
 from .behavior import ActorCritic, Trajectory
-from .config import PRECISIONS, RUNTIME_FIELDS, TUNABLE_FIELDS, AgentConfig, flat_dict, from_dict, to_dict
+from .config import PRECISIONS, RUNTIME_FIELDS, TUNABLE_FIELDS, AgentConfig, flatten, from_dict, to_dict
 from .optim import Optimizer
 from .rssm import Latent
 from .world_model import WorldModel
@@ -261,7 +261,8 @@ class Agent:
         """Load a checkpoint; raises ValueError, loading nothing, when its config differs beyond
         the runtime fields and the seed (loaded weights replace what the seed initialised) and,
         for a `warm_start` (a new run initialised from another's agent), the TUNABLE_FIELDS."""
-        saved, mine = flat_dict(from_dict(AgentConfig, state["config"])), flat_dict(self.config)
+        saved = flatten(to_dict(from_dict(AgentConfig, state["config"])))
+        mine = flatten(to_dict(self.config))
         free = {*RUNTIME_FIELDS, "seed", *(TUNABLE_FIELDS if warm_start else ())}
         diff = sorted(k for k in mine if k not in free and saved.get(k) != mine[k])
         if diff:

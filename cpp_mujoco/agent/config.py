@@ -218,15 +218,13 @@ def to_dict(config: Any) -> dict[str, Any]:
     return plain(config)
 
 
-def flat_dict(config: Any) -> dict[str, Any]:
-    """`to_dict` with nested configs flattened to dotted keys ("behavior.entropy"); lists of
-    configs (the heads) stay one value."""
-    def flat(d: dict[str, Any], prefix: str) -> dict[str, Any]:
-        out: dict[str, Any] = {}
-        for k, v in d.items():
-            out.update(flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
-        return out
-    return flat(to_dict(config), "")
+def flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested dicts (a `to_dict` result) flattened to dotted keys ("behavior.entropy"); lists
+    (the heads) stay one value."""
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        out.update(flatten(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
+    return out
 
 
 def from_dict(cls: type, data: dict[str, Any]) -> Any:

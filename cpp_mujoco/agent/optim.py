@@ -19,13 +19,14 @@ class Optimizer:
         if not lr_scale > 0:
             raise ValueError(f"lr_scale must be > 0, got {lr_scale}")
         self.params = [p for p in params if p.requires_grad]
-        self.cfg, self.lr_scale = cfg, lr_scale
+        self.cfg = cfg
         fast = {id(p) for p in scaled}
         groups = [{"params": self.params}]
         if lr_scale != 1.0 and fast:
             groups = [{"params": [p for p in self.params if id(p) not in fast]},
                       {"params": [p for p in self.params if id(p) in fast], "lr": cfg.lr * lr_scale}]
         self.opt = torch.optim.Adam(groups, lr=cfg.lr, eps=cfg.eps)
+        self.lrs = [g["lr"] for g in self.opt.param_groups]
 
     def step(self, loss: torch.Tensor) -> torch.Tensor:
         """Backpropagate `loss`, clip the global gradient norm to cfg.clip, apply Adam.
@@ -43,6 +44,5 @@ class Optimizer:
         """Adam's moments and step counts from `state`; lr and eps stay this optimiser's config
         (torch would restore the saved ones, and a warm start may have changed them)."""
         self.opt.load_state_dict(state)
-        for i, group in enumerate(self.opt.param_groups):
-            group["lr"] = self.cfg.lr * (self.lr_scale if i else 1.0)
-            group["eps"] = self.cfg.eps
+        for group, lr in zip(self.opt.param_groups, self.lrs):
+            group["lr"], group["eps"] = lr, self.cfg.eps

@@ -320,23 +320,19 @@ _FIELD_DEFAULTS = {f.name: f.default for f in dataclasses.fields(TrainConfig)
                    if f.default is not dataclasses.MISSING}
 
 
-def config_diff(saved: dict[str, Any], new: dict[str, Any], prefix: str = "") -> list[str]:
+def config_diff(saved: dict[str, Any], new: dict[str, Any]) -> list[str]:
     """Dotted paths (with both values) where two resolved config dicts differ in fields that
     matter for learning."""
-    from cpp_mujoco.agent.config import RUNTIME_FIELDS as AGENT_RUNTIME_FIELDS
+    from cpp_mujoco.agent.config import RUNTIME_FIELDS as AGENT_RUNTIME_FIELDS, flatten
 
+    skip = {*RUNTIME_FIELDS, *(f"agent_config.{k}" for k in AGENT_RUNTIME_FIELDS)}
+    a, b = flatten(saved), flatten(new)
     out = []
-    for key in sorted(set(saved) | set(new)):
-        path = f"{prefix}{key}"
-        if not prefix and key in RUNTIME_FIELDS:
+    for path in sorted(set(a) | set(b)):
+        if path in skip:
             continue
-        if prefix == "agent_config." and key in AGENT_RUNTIME_FIELDS:
-            continue
-        # a field added after a run was saved means its default for that run
-        a = saved.get(key, _FIELD_DEFAULTS.get(key, "<missing>") if not prefix else "<missing>")
-        b = new.get(key, "<missing>")
-        if isinstance(a, dict) and isinstance(b, dict):
-            out += config_diff(a, b, path + ".")
-        elif a != b:
-            out.append(f"{path} (saved {a!r}, now {b!r})")
+        # a top-level field added after a run was saved means its default for that run
+        old, now = a.get(path, _FIELD_DEFAULTS.get(path, "<missing>")), b.get(path, "<missing>")
+        if old != now:
+            out.append(f"{path} (saved {old!r}, now {now!r})")
     return out
