@@ -13,7 +13,8 @@ process dies is retried once by Ray, resuming the same way.
 When all jobs are done the results are collected into `--out`: each run's config.json, eval.json
 and metrics.jsonl (not its checkpoints), and eval-sample.json / eval-task[-sample].json where
 `cpp-mujoco eval --mode sample` / `--task-defaults` wrote them, under `runs/`; Tables 2-4 and
-learning curves built by `cpp-mujoco table` under `tables/`; the uniform random policy evaluated on
+learning curves built by `cpp-mujoco table` under `tables/` (and from the evaluations on the task
+itself under `tables_on_task/`, where there are any); the uniform random policy evaluated on
 the same held-out seeds (`random.json`: on each run's env, and on the task itself where a run was
 played there); and `learning.json` / `learning.md` (per run: eval success, steps to success, the
 training episodes' successes, training throughput, wall time; the exact command).
@@ -209,6 +210,8 @@ def collect(jobs: list[Job], results: list[dict], out: Path, command: str, rando
     if any(r["init_from"] for r in rows):  # nor the benchmark's from-scratch protocol
         source += ". **Curriculum runs**: agents initialised from other runs (learning.md names them)"
     tables = build_tables([runs_out], out / "tables", source=source)
+    if any(r["on_task_episodes"] for r in rows):  # a curriculum's cells on the task it trains for
+        tables += build_tables([runs_out], out / "tables_on_task", source=source, task_defaults=True)
     (out / "learning.json").write_text(json.dumps({"command": command, "runs": rows,
                                                    "random": [{k: v for k, v in b.items() if k != "per_episode"}
                                                               for b in baselines]}, indent=2))
@@ -231,6 +234,9 @@ def collect(jobs: list[Job], results: list[dict], out: Path, command: str, rando
     md += [f"| {b['task']} | {overrides(b)} | {b['episodes']} | "
            f"{b['success_rate']:.1f} | {b['steps_to_success']:.0f} |" for b in baselines]
     md += ["", "Tables 2-4 and learning curves: [tables/tables.md](tables/tables.md)", ""]
+    if any(r["on_task_episodes"] for r in rows):
+        md += ["The same tables from the evaluations on the task itself: "
+               "[tables_on_task/tables.md](tables_on_task/tables.md)", ""]
     (out / "learning.md").write_text("\n".join(md))
     return "\n".join(md) + "\n" + tables
 

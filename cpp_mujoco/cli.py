@@ -135,7 +135,7 @@ def _eval(args) -> None:
 def _table(args) -> None:
     from cpp_mujoco.evaluation.tables import build_tables
 
-    text = build_tables(args.runs, args.out, paper=args.paper, source=args.source)
+    text = build_tables(args.runs, args.out, paper=args.paper, source=args.source, task_defaults=args.task_defaults)
     print(text)
 
 
@@ -205,6 +205,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="tables", help="output directory")
     p.add_argument("--paper", action="store_true", help="also print the paper's reported numbers")
     p.add_argument("--source", default=None, help="a note (e.g. the commands that made the runs) for tables.md")
+    p.add_argument("--task-defaults", action="store_true",
+                   help="tabulate eval-task.json (runs played on the task itself by `eval --task-defaults`), "
+                        "not eval.json")
     p.set_defaults(fn=_table)
 
     p = sub.add_parser("view", help="serve the live viser viewer on localhost")

@@ -4,7 +4,8 @@
 
 reads every run's config.json and eval.json (written by `train` at the end and by `cpp-mujoco
 eval`), groups runs by (agent, task) and reports mean ± std over seeds (sample std; a cell of
-one run shows the mean alone):
+one run shows the mean alone). `--task-defaults` reads eval-task.json instead: a curriculum stage
+trained on a variant of its task, played on the task itself (`cpp-mujoco eval RUN --task-defaults`):
   Table 2  success rate (%)                    rows DreamerV3, LS-Imagine, CPP (Ours)
   Table 3  average steps to first success      same rows, failures count as the task's max steps
   Table 4  ablations, success rate (%)         rows Full CPP, w/o PACC, w/o DMIS, w/o UMPR
@@ -24,6 +25,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from cpp_mujoco.evaluation.evaluate import eval_path
 
 TASKS = ["cpp_mujoco/HarvestLog-v0", "cpp_mujoco/HarvestWater-v0", "cpp_mujoco/HarvestSand-v0",
          "cpp_mujoco/ShearSheep-v0", "cpp_mujoco/MineIronOre-v0"]
@@ -61,15 +64,18 @@ def find_runs(paths: list[str | Path]) -> list[Path]:
     return sorted(set(runs))
 
 
-def load_runs(paths: list[str | Path]) -> tuple[list[dict[str, Any]], list[str]]:
-    """(evaluated runs, warnings). Each run: config, eval, path."""
+def load_runs(paths: list[str | Path], task_defaults: bool = False) -> tuple[list[dict[str, Any]], list[str]]:
+    """(evaluated runs, warnings). Each run: config, eval, path. The eval is the protocol's
+    eval.json, or with `task_defaults` the run played on its task's own spawn and limit."""
     runs, warnings = [], []
     for run in find_runs(paths):
         cfg = json.loads((run / "config.json").read_text())
-        if not (run / "eval.json").exists():
-            warnings.append(f"{run}: no eval.json (run `cpp-mujoco eval {run}`); skipped")
+        report = eval_path(run, task_defaults=task_defaults)
+        if not report.exists():
+            how = " --task-defaults" if task_defaults else ""
+            warnings.append(f"{run}: no {report.name} (run `cpp-mujoco eval {run}{how}`); skipped")
             continue
-        runs.append({"path": run, "config": cfg, "eval": json.loads((run / "eval.json").read_text())})
+        runs.append({"path": run, "config": cfg, "eval": json.loads(report.read_text())})
     if not runs and not warnings:
         warnings.append(f"no run directories (with config.json) found in {', '.join(map(str, paths))}")
     return runs, warnings
@@ -188,12 +194,13 @@ def learning_curves(runs: list[dict[str, Any]], path: Path) -> Path | None:
 
 
 def build_tables(paths: list[str | Path], out: str | Path = "tables", paper: bool = False,
-                 source: str | None = None) -> str:
+                 source: str | None = None, task_defaults: bool = False) -> str:
     """Write tables.md, table{2,3,4}.csv, other_tasks.csv and learning_curves.png into `out`;
-    return the Markdown."""
+    return the Markdown. `task_defaults` tabulates the runs' evaluations on the task itself
+    (eval-task.json) rather than the protocol's eval.json."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    runs, warnings = load_runs(paths)
+    runs, warnings = load_runs(paths, task_defaults)
     t2, c2 = _table(runs, "success_rate", MAIN_ROWS, TABLE2_COLUMNS, "Model", out, "table2.csv")
     t3, c3 = _table(runs, "steps_to_success", MAIN_ROWS, TABLE3_COLUMNS, "Model", out, "table3.csv")
     t4, c4 = _table(runs, "success_rate", ABLATION_ROWS, TABLE2_COLUMNS, "Model Variant", out, "table4.csv")
@@ -202,9 +209,11 @@ def build_tables(paths: list[str | Path], out: str | Path = "tables", paper: boo
         parts += [source, ""]
     episodes = sorted({r["eval"]["protocol"]["episodes"] for r in runs})
     steps = sorted({r["eval"]["env_steps"] for r in runs})
+    played = (" Played on the task itself (its own spawn and step limit), whatever variant the runs trained "
+              "on; the learning curves are of training." if task_defaults else "")
     parts += [f"{len(runs)} evaluated runs; eval episodes per run: {episodes or '-'}; env steps per run: "
               f"{steps or '-'}. Protocol: actor mode, held-out seeds; steps to first success count a "
-              f"failure as the task's max steps.", ""]
+              f"failure as the task's max steps.{played}", ""]
     parts += [f"Table 2: Success rates (%) across tasks (mean ± std over seeds; {_seeds_note(c2)}).",
               "", t2, "",
               f"Table 3: Average steps to first success across tasks (mean ± std over seeds; {_seeds_note(c3)}).",

@@ -72,6 +72,14 @@ def test_two_jobs_on_local_ray_are_run_and_collected(tmp_path):
     random = {r.get("max_episode_steps"): r for r in json.loads((out / "random.json").read_text())}
     assert set(random) == {50, None} and random[None]["length"] > 50   # the task's own 1,000-step limit
     assert "| HarvestLog-v0-dreamerv3-0 | max_episode_steps=50 | 160 | 2 |" in (out / "learning.md").read_text()
+    # The tables again from the one evaluation on the task itself; the run without one is named, not counted.
+    on_task = (out / "tables_on_task" / "tables.md").read_text()
+    assert "1 evaluated runs" in on_task and "Played on the task itself" in on_task
+    assert "HarvestLog-v0-dreamerv3-1: no eval-task.json" in on_task
+    evaluated = json.loads((out / "runs" / "HarvestLog-v0-dreamerv3-0" / "eval-task.json").read_text())
+    dreamer = next(line for line in on_task.splitlines() if line.startswith("| DreamerV3 |"))
+    assert dreamer.split(" | ")[1] == f"{evaluated['success_rate']:.2f}"
+    assert "tables_on_task/tables.md" in (out / "learning.md").read_text()
 
 
 def test_extra_train_arguments_name_each_job():

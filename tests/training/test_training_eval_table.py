@@ -50,7 +50,7 @@ def test_eval_and_table(tiny_run, run_copy, tmp_path):
     assert png.exists() and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_eval_on_the_task_defaults_of_a_variant_run(run_copy):
+def test_eval_on_the_task_defaults_of_a_variant_run(run_copy, tmp_path):
     """A run trained on a variant (here 50-step episodes) is played on the task's own spawn rule and
     1,000-step limit, into its own file: the run's eval.json, which tables read, is kept."""
     from cpp_mujoco.evaluation.evaluate import eval_path
@@ -66,3 +66,11 @@ def test_eval_on_the_task_defaults_of_a_variant_run(run_copy):
     assert episode["success"] or episode["steps"] == 1000      # not the run's 50-step limit
     assert json.loads(protocol)["protocol"]["max_steps"] == 50
     assert (run_copy / "eval.json").read_text() == protocol and "eval-task.json" in result.stdout
+
+    # `table --task-defaults` tabulates that evaluation, not the protocol's on the variant.
+    for flags, report in (([], json.loads(protocol)), (["--task-defaults"], ev)):
+        result = cli(["table", str(run_copy), "--out", str(tmp_path / "tables"), *flags])
+        assert result.returncode == 0, result.stdout + result.stderr
+        dreamer = next(line for line in result.stdout.splitlines() if line.startswith("| DreamerV3 |"))
+        assert dreamer.split(" | ")[1] == f"{report['success_rate']:.2f}"
+        assert ("Played on the task itself" in result.stdout) == bool(flags)
