@@ -210,7 +210,8 @@ def collect(jobs: list[Job], results: list[dict], out: Path, command: str, rando
     if any(r["init_from"] for r in rows):  # nor the benchmark's from-scratch protocol
         source += ". **Curriculum runs**: agents initialised from other runs (learning.md names them)"
     tables = build_tables([runs_out], out / "tables", source=source)
-    if any(r["on_task_episodes"] for r in rows):  # a curriculum's cells on the task it trains for
+    played_on_task = any(r["on_task_episodes"] for r in rows)
+    if played_on_task:  # a curriculum's cells on the task it trains for
         tables += build_tables([runs_out], out / "tables_on_task", source=source, task_defaults=True)
     (out / "learning.json").write_text(json.dumps({"command": command, "runs": rows,
                                                    "random": [{k: v for k, v in b.items() if k != "per_episode"}
@@ -234,7 +235,7 @@ def collect(jobs: list[Job], results: list[dict], out: Path, command: str, rando
     md += [f"| {b['task']} | {overrides(b)} | {b['episodes']} | "
            f"{b['success_rate']:.1f} | {b['steps_to_success']:.0f} |" for b in baselines]
     md += ["", "Tables 2-4 and learning curves: [tables/tables.md](tables/tables.md)", ""]
-    if any(r["on_task_episodes"] for r in rows):
+    if played_on_task:
         md += ["The same tables from the evaluations on the task itself: "
                "[tables_on_task/tables.md](tables_on_task/tables.md)", ""]
     (out / "learning.md").write_text("\n".join(md))

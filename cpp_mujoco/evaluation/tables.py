@@ -210,7 +210,8 @@ def build_tables(paths: list[str | Path], out: str | Path = "tables", paper: boo
     episodes = sorted({r["eval"]["protocol"]["episodes"] for r in runs})
     steps = sorted({r["eval"]["env_steps"] for r in runs})
     played = (" Played on the task itself (its own spawn and step limit), whatever variant the runs trained "
-              "on; the learning curves are of training." if task_defaults else "")
+              "on; the learning curves are the runs' own (evaluations and episodes on their training env)."
+              if task_defaults else "")
     parts += [f"{len(runs)} evaluated runs; eval episodes per run: {episodes or '-'}; env steps per run: "
               f"{steps or '-'}. Protocol: actor mode, held-out seeds; steps to first success count a "
               f"failure as the task's max steps.{played}", ""]
