@@ -37,10 +37,11 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 COPIED = ("config.json", "eval.json", "metrics.jsonl")
 # Copied too where they exist, each with a table column: `cpp-mujoco eval --mode sample` (the
-# sampled policy) and `--task-defaults` (a variant's run played on the task itself).
-EXTRA_EVALS = {"sampled": ("eval-sample.json", "sampled policy"),
-               "on_task": ("eval-task.json", "on the task itself"),
-               "on_task_sampled": ("eval-task-sample.json", "on the task itself, sampled")}
+# sampled policy) and `--task-defaults` (a variant's run played on the task itself), as
+# `eval_path(run, mode, task_defaults)` names them.
+EXTRA_EVALS = {"sampled": (("sample", False), "sampled policy"),
+               "on_task": (("mode", True), "on the task itself"),
+               "on_task_sampled": (("sample", True), "on the task itself, sampled")}
 SUMMARY = ("success_rate", "steps_to_success", "return")
 ENV_OVERRIDES = ("spawn_distance", "max_episode_steps")  # TrainConfig fields that change the task's env
 
@@ -164,6 +165,7 @@ def random_baseline(config: dict, episodes: int) -> dict:
 
 
 def collect(jobs: list[Job], results: list[dict], out: Path, command: str, random_episodes: int) -> str:
+    from cpp_mujoco.evaluation.evaluate import eval_path
     from cpp_mujoco.evaluation.tables import build_tables
     from cpp_mujoco.training.logging import training_successes, training_throughput
 
@@ -175,11 +177,11 @@ def collect(jobs: list[Job], results: list[dict], out: Path, command: str, rando
         for name in COPIED:
             shutil.copy2(Path(job.logdir) / name, dst / name)
         extra_fields = {}   # per optional evaluation: success rate and episodes, None where not run
-        for key, (name, _) in EXTRA_EVALS.items():
-            ev = None
-            if (Path(job.logdir) / name).exists():
-                shutil.copy2(Path(job.logdir) / name, dst / name)
-                ev = json.loads((dst / name).read_text())
+        for key, (how, _) in EXTRA_EVALS.items():
+            ev, src = None, eval_path(job.logdir, *how)
+            if src.exists():
+                shutil.copy2(src, dst / src.name)
+                ev = json.loads((dst / src.name).read_text())
             extra_fields[f"{key}_success_rate"] = ev and ev["success_rate"]
             extra_fields[f"{key}_episodes"] = ev and ev["protocol"]["episodes"]
         config = json.loads((dst / "config.json").read_text())

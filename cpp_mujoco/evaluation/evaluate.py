@@ -37,7 +37,10 @@ def run_episodes(agent, env_fn: Callable[[], gym.Env], seeds: list[int], paralle
                  mode: str = "mode", observers: list | None = None, envs: list[gym.Env] | None = None
                  ) -> list[dict[str, Any]]:
     """Play one episode per seed with `agent.policy(..., mode=mode)`, `parallel` envs batched
-    through the policy. Returns per-episode dicts (seed, success, steps, steps_to_success, return).
+    through the policy. Returns per-episode dicts (seed, success, steps, steps_to_success, return;
+    for envs that report ``info["target_distance"]``, also start_distance and closest_distance: m
+    from the eye to the nearest target at reset and at the episode's closest, which tell a failure
+    that never came near a target from one that reached it and did not act).
     Pass `envs` to reuse already-built envs (their count sets the parallelism). `observers` are
     the run's; the episodes use their evaluators (`Observer.evaluator`), which leave them untouched.
     Evaluators see `step["active"]` (B,): False for a slot whose seeds ran out (it repeats a
@@ -56,12 +59,14 @@ def run_episodes(agent, env_fn: Callable[[], gym.Env], seeds: list[int], paralle
     obs_list: list[dict[str, np.ndarray] | None] = [None] * n
     is_first = np.zeros(n, bool)
     last_action, last_reward = np.zeros(n, np.int64), np.zeros(n, np.float32)  # as the training driver records
+    start_distance, closest = np.full(n, np.nan), np.full(n, np.nan)
     evaluators = [o.evaluator(n) for o in observers or []]
 
     def start(i: int) -> None:
         if queue:
             slot_seed[i] = queue.pop(0)
-            obs_list[i], _ = envs[i].reset(seed=slot_seed[i])
+            obs_list[i], info = envs[i].reset(seed=slot_seed[i])
+            start_distance[i] = closest[i] = info.get("target_distance", np.nan)
             ret[i], length[i], is_first[i] = 0.0, 0, True
             last_action[i], last_reward[i] = 0, 0.0
         else:
@@ -85,11 +90,15 @@ def run_episodes(agent, env_fn: Callable[[], gym.Env], seeds: list[int], paralle
             last_action[i], last_reward[i] = int(action[i]), r
             ret[i] += r
             length[i] += 1
+            closest[i] = min(closest[i], info.get("target_distance", np.nan))
             if term or trunc:
                 success = bool(info.get("success", False))
                 results.append({"seed": int(slot_seed[i]), "success": success, "steps": int(length[i]),
                                 "steps_to_success": int(length[i]) if success else limit,
                                 "return": float(ret[i])})
+                if not np.isnan(start_distance[i]):
+                    results[-1].update(start_distance=round(float(start_distance[i]), 2),
+                                       closest_distance=round(float(closest[i]), 2))
                 start(i)
     if own:
         for env in envs:

@@ -1,0 +1,129 @@
+"""Where the episodes of an evaluation end: success by spawn distance, and how close failures came.
+
+    python benchmarks/episode_outcomes.py runs/A/eval-task.json runs/B/eval-task-sample.json \
+        --out benchmarks/results/rehearse_mid_seeds/outcomes
+
+Reads `cpp-mujoco eval` reports (their ``per_episode`` records) and, per report and pooled per
+policy (``protocol.mode``), tells apart the ways an episode can fail on a foraging task:
+
+- success rate by the distance from the eye to the nearest target at reset (the task's spawn
+  rule): does the policy fail more often the farther the tree;
+- the failures binned by their closest approach to any target (``closest_distance``): within
+  ``REACH`` (a target could be hit and was not), within view of one, or never near.
+
+Reports written before the evaluation recorded ``start_distance`` / ``closest_distance`` get the
+start distance back from a reset of the task with the episode's seed (its spawn does not depend on
+the policy); their closest approach is unknown and counted apart. Writes ``<out>.json`` and
+``<out>.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+import cpp_mujoco  # noqa: F401  (registers the tasks)
+from cpp_mujoco.envs.scene import REACH
+
+START_BINS = (0.0, 25.0, 30.0, 35.0, 40.0, np.inf)           # m; the task spawns 20-45 m away
+CLOSEST_BINS = (0.0, REACH, 10.0, 20.0, np.inf)               # m; REACH: a target was in reach
+
+
+def start_distances(report: dict) -> dict[int, float]:
+    """The eye's distance to the nearest target at reset, per episode seed: recorded by newer
+    evaluations, else from a reset of the report's env (task, spawn rule) with that seed."""
+    episodes = report["per_episode"]
+    if all("start_distance" in e for e in episodes):
+        return {e["seed"]: e["start_distance"] for e in episodes}
+    spawn = report["protocol"]["spawn_distance"]
+    env = gym.make(report["task"], **({} if spawn is None else {"spawn_distance": tuple(spawn)}))
+    try:
+        return {e["seed"]: float(env.reset(seed=e["seed"])[1]["target_distance"]) for e in episodes}
+    finally:
+        env.close()
+
+
+def bin_label(edges: tuple[float, ...], i: int) -> str:
+    lo, hi = edges[i], edges[i + 1]
+    return f">= {lo:g} m" if hi == np.inf else f"{lo:g}-{hi:g} m"
+
+
+def outcomes(episodes: list[dict]) -> dict:
+    """Success by start distance and failures by closest approach, for episodes that carry their
+    ``start_distance``."""
+    by_start = []
+    for i in range(len(START_BINS) - 1):
+        rows = [e for e in episodes if START_BINS[i] <= e["start_distance"] < START_BINS[i + 1]]
+        wins = [e["steps"] for e in rows if e["success"]]
+        by_start.append({"bin": bin_label(START_BINS, i), "episodes": len(rows),
+                         "success_rate": 100.0 * len(wins) / len(rows) if rows else None,
+                         "median_steps_to_success": float(np.median(wins)) if wins else None})
+    failures = [e for e in episodes if not e["success"]]
+    known = [e["closest_distance"] for e in failures if "closest_distance" in e]
+    by_closest = [{"bin": bin_label(CLOSEST_BINS, i),
+                   "failures": int(sum(CLOSEST_BINS[i] <= d < CLOSEST_BINS[i + 1] for d in known))}
+                  for i in range(len(CLOSEST_BINS) - 1)]
+    return {"episodes": len(episodes), "success_rate": 100.0 * (len(episodes) - len(failures)) / len(episodes),
+            "by_start_distance": by_start, "failures": len(failures),
+            "failures_closest_unknown": len(failures) - len(known), "failures_by_closest": by_closest,
+            "median_closest_of_failures": float(np.median(known)) if known else None}
+
+
+def markdown(results: list[dict], pooled: dict[str, dict], command: str) -> str:
+    def pct(x):
+        return "-" if x is None else f"{x:.0f}"
+
+    md = ["# Episode outcomes", "", f"Command: `{command}`", "",
+          "Success (%) by the distance from the eye to the nearest target at reset (episodes in brackets):", "",
+          "| report | policy | all | " + " | ".join(b["bin"] for b in results[0]["outcomes"]["by_start_distance"]) + " |",
+          "|---|---|---|" + "---|" * (len(START_BINS) - 1)]
+    rows = [(r["report"], r["mode"], r["outcomes"]) for r in results] + \
+           [(f"**pooled ({len(p['reports'])} reports)**", mode, p) for mode, p in pooled.items()]
+    for name, mode, o in rows:
+        cells = " | ".join(f"{pct(b['success_rate'])} ({b['episodes']})" for b in o["by_start_distance"])
+        md.append(f"| {name} | {mode} | {o['success_rate']:.0f} ({o['episodes']}) | {cells} |")
+    md += ["", f"Failed episodes by their closest approach to a target (within {REACH:g} m: a target was in "
+           "reach of `attack`):", "",
+           "| report | policy | failures | " + " | ".join(b["bin"] for b in results[0]["outcomes"]["failures_by_closest"])
+           + " | not recorded | median closest (m) |",
+           "|---|---|---|" + "---|" * (len(CLOSEST_BINS) - 1) + "---|---|"]
+    for name, mode, o in rows:
+        cells = " | ".join(str(b["failures"]) for b in o["failures_by_closest"])
+        median = "-" if o["median_closest_of_failures"] is None else f"{o['median_closest_of_failures']:.1f}"
+        md.append(f"| {name} | {mode} | {o['failures']} | {cells} | {o['failures_closest_unknown']} | {median} |")
+    return "\n".join(md) + "\n"
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("reports", nargs="+", help="eval JSONs written by `cpp-mujoco eval`")
+    p.add_argument("--out", required=True, help="output path without extension (.json and .md are written)")
+    args = p.parse_args(argv)
+
+    results, episodes_by_mode = [], {}
+    for path in args.reports:
+        report = json.loads(Path(path).read_text())
+        if not report.get("per_episode"):
+            raise SystemExit(f"{path} has no per_episode records: not a `cpp-mujoco eval` report")
+        starts = start_distances(report)
+        episodes = [{**e, "start_distance": starts[e["seed"]]} for e in report["per_episode"]]
+        mode = report["protocol"]["mode"]
+        results.append({"report": path, "mode": mode, "outcomes": outcomes(episodes)})
+        episodes_by_mode.setdefault(mode, []).extend(episodes)
+    pooled = {mode: {**outcomes(eps), "reports": [r["report"] for r in results if r["mode"] == mode]}
+              for mode, eps in episodes_by_mode.items()}
+    command = "python benchmarks/episode_outcomes.py " + " ".join(sys.argv[1:] if argv is None else argv)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.with_suffix(".json").write_text(json.dumps({"command": command, "reports": results, "pooled": pooled}, indent=2))
+    out.with_suffix(".md").write_text(markdown(results, pooled, command))
+    print(out.with_suffix(".md").read_text())
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,47 @@
+"""benchmarks/episode_outcomes.py: success by spawn distance and how close the failures came."""
+
+import json
+
+from training_helpers import load_benchmark
+
+
+def report(per_episode, mode="mode"):
+    return {"task": "cpp_mujoco/HarvestLog-v0", "protocol": {"mode": mode, "spawn_distance": None},
+            "per_episode": per_episode}
+
+
+def test_outcomes_bin_successes_by_start_and_failures_by_closest_approach(tmp_path):
+    outcomes = load_benchmark("episode_outcomes")
+    episodes = [  # seed, success, steps, start and closest distance (m)
+        {"seed": 1, "success": True, "steps": 300, "start_distance": 21.0, "closest_distance": 2.0},
+        {"seed": 2, "success": False, "steps": 1000, "start_distance": 22.0, "closest_distance": 3.0},
+        {"seed": 3, "success": False, "steps": 1000, "start_distance": 33.0, "closest_distance": 15.0},
+        {"seed": 4, "success": True, "steps": 700, "start_distance": 41.0, "closest_distance": 1.0},
+        {"seed": 5, "success": False, "steps": 1000, "start_distance": 42.0, "closest_distance": 41.0},
+    ]
+    paths = []
+    for name, mode in (("a", "mode"), ("b", "sample")):
+        paths.append(tmp_path / f"{name}.json")
+        paths[-1].write_text(json.dumps(report(episodes, mode)))
+    out = tmp_path / "outcomes"
+    outcomes.main([str(p) for p in paths] + ["--out", str(out)])
+    result = json.loads(out.with_suffix(".json").read_text())
+    o = result["reports"][0]["outcomes"]
+    assert o["success_rate"] == 40.0 and o["failures"] == 3 and o["failures_closest_unknown"] == 0
+    by_start = {b["bin"]: b for b in o["by_start_distance"]}
+    assert by_start["0-25 m"]["episodes"] == 2 and by_start["0-25 m"]["success_rate"] == 50.0
+    assert by_start["30-35 m"]["success_rate"] == 0.0 and by_start["25-30 m"]["success_rate"] is None
+    assert by_start[">= 40 m"]["median_steps_to_success"] == 700.0
+    assert [b["failures"] for b in o["failures_by_closest"]] == [1, 0, 1, 1]   # in reach, -, 10-20, never near
+    assert o["median_closest_of_failures"] == 15.0
+    assert set(result["pooled"]) == {"mode", "sample"} and result["pooled"]["mode"]["episodes"] == 5
+    assert f"| {paths[0]} | mode | 40 (5) |" in out.with_suffix(".md").read_text()
+
+
+def test_old_reports_get_their_start_distance_from_a_reset_of_the_task():
+    outcomes = load_benchmark("episode_outcomes")
+    old = report([{"seed": 2 ** 31, "success": False, "steps": 1000}])
+    starts = outcomes.start_distances(old)
+    assert 20.0 <= starts[2 ** 31] <= 46.0        # HarvestLog-v0 spawns 20-45 m from the nearest trunk
+    assert outcomes.outcomes([{**old["per_episode"][0], "start_distance": starts[2 ** 31]}])[
+        "failures_closest_unknown"] == 1
