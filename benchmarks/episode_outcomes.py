@@ -9,11 +9,13 @@ policy (``protocol.mode``), tells apart the ways an episode can fail on a foragi
 - success rate by the distance from the eye to the nearest target at reset (the task's spawn
   rule): does the policy fail more often the farther the tree;
 - the failures binned by their closest approach to any target (``closest_distance``): within
-  ``REACH`` (a target could be hit and was not), within view of one, or never near.
+  ``REACH`` (a target could be hit and was not), within view of one, or never near;
+- what the failures that came within reach did there (``in_reach_actions``): how many steps they
+  spent in reach and which actions they took, the task's own (``attack`` / ``use``) among them.
 
 Reports written before the evaluation recorded ``start_distance`` / ``closest_distance`` get the
 start distance back from a reset of the task with the episode's seed (its spawn does not depend on
-the policy); their closest approach is unknown and counted apart. Writes ``<out>.json`` and
+the policy); their closest approach is unknown and counted apart, as are their actions in reach. Writes ``<out>.json`` and
 ``<out>.md``.
 """
 
@@ -28,6 +30,8 @@ import gymnasium as gym
 import numpy as np
 
 import cpp_mujoco  # noqa: F401  (registers the tasks)
+from cpp_mujoco.envs.forager import ACTIONS
+from cpp_mujoco.envs.registration import get_spec
 from cpp_mujoco.envs.scene import REACH
 
 START_BINS = (0.0, 25.0, 30.0, 35.0, 40.0, np.inf)           # m; the task spawns 20-45 m away
@@ -53,9 +57,9 @@ def bin_label(edges: tuple[float, ...], i: int) -> str:
     return f">= {lo:g} m" if hi == np.inf else f"{lo:g}-{hi:g} m"
 
 
-def outcomes(episodes: list[dict]) -> dict:
-    """Success by start distance and failures by closest approach, for episodes that carry their
-    ``start_distance``."""
+def outcomes(episodes: list[dict], target_action: str) -> dict:
+    """Success by start distance, failures by closest approach, and what the failures that came
+    within reach did there, for episodes that carry their ``start_distance``."""
     by_start = []
     for i in range(len(START_BINS) - 1):
         rows = [e for e in episodes if START_BINS[i] <= e["start_distance"] < START_BINS[i + 1]]
@@ -68,13 +72,23 @@ def outcomes(episodes: list[dict]) -> dict:
     by_closest = [{"bin": bin_label(CLOSEST_BINS, i),
                    "failures": int(sum(CLOSEST_BINS[i] <= d < CLOSEST_BINS[i + 1] for d in known))}
                   for i in range(len(CLOSEST_BINS) - 1)]
+    reached = np.array([e["in_reach_actions"] for e in failures if sum(e.get("in_reach_actions", ())) > 0])
+    in_reach = None
+    if len(reached):
+        total = reached.sum(0)
+        in_reach = {"failures": len(reached), "median_steps": float(np.median(reached.sum(1))),
+                    "target_action": target_action,
+                    "target_action_share": float(total[ACTIONS.index(target_action)] / total.sum()),
+                    "failures_never_target_action": int((reached[:, ACTIONS.index(target_action)] == 0).sum()),
+                    "action_shares": {a: float(c / total.sum()) for a, c in zip(ACTIONS, total)}}
     return {"episodes": len(episodes), "success_rate": 100.0 * (len(episodes) - len(failures)) / len(episodes),
             "by_start_distance": by_start, "failures": len(failures),
             "failures_closest_unknown": len(failures) - len(known), "failures_by_closest": by_closest,
-            "median_closest_of_failures": float(np.median(known)) if known else None}
+            "median_closest_of_failures": float(np.median(known)) if known else None,
+            "failures_in_reach": in_reach}
 
 
-def markdown(results: list[dict], pooled: dict[str, dict], command: str) -> str:
+def markdown(results: list[dict], pooled: list[dict], command: str) -> str:
     def pct(x):
         return "-" if x is None else f"{x:.0f}"
 
@@ -83,7 +97,7 @@ def markdown(results: list[dict], pooled: dict[str, dict], command: str) -> str:
           "| report | policy | all | " + " | ".join(b["bin"] for b in results[0]["outcomes"]["by_start_distance"]) + " |",
           "|---|---|---|" + "---|" * (len(START_BINS) - 1)]
     rows = [(r["report"], r["mode"], r["outcomes"]) for r in results] + \
-           [(f"**pooled ({len(p['reports'])} reports)**", mode, p) for mode, p in pooled.items()]
+           [(f"**{p['task']}, pooled ({len(p['reports'])} reports)**", p["mode"], p) for p in pooled]
     for name, mode, o in rows:
         cells = " | ".join(f"{pct(b['success_rate'])} ({b['episodes']})" for b in o["by_start_distance"])
         md.append(f"| {name} | {mode} | {o['success_rate']:.0f} ({o['episodes']}) | {cells} |")
@@ -96,6 +110,18 @@ def markdown(results: list[dict], pooled: dict[str, dict], command: str) -> str:
         cells = " | ".join(str(b["failures"]) for b in o["failures_by_closest"])
         median = "-" if o["median_closest_of_failures"] is None else f"{o['median_closest_of_failures']:.1f}"
         md.append(f"| {name} | {mode} | {o['failures']} | {cells} | {o['failures_closest_unknown']} | {median} |")
+    md += ["", "What the failed episodes with steps in reach of a target did there (shares of those steps; "
+           "reports without `in_reach_actions` are left out):", "",
+           "| report | policy | failures in reach | median steps in reach | task action: share / failures never using it | "
+           "most taken actions |", "|---|---|---|---|---|---|"]
+    for name, mode, o in rows:
+        r = o["failures_in_reach"]
+        if r is None:
+            continue
+        top = sorted(r["action_shares"].items(), key=lambda kv: -kv[1])[:4]
+        md.append(f"| {name} | {mode} | {r['failures']} | {r['median_steps']:.0f} | {r['target_action']}: "
+                  f"{100 * r['target_action_share']:.0f} % / {r['failures_never_target_action']} | "
+                  + ", ".join(f"{a} {100 * v:.0f} %" for a, v in top) + " |")
     return "\n".join(md) + "\n"
 
 
@@ -105,18 +131,20 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--out", required=True, help="output path without extension (.json and .md are written)")
     args = p.parse_args(argv)
 
-    results, episodes_by_mode = [], {}
+    results, episodes_by_policy = [], {}
     for path in args.reports:
         report = json.loads(Path(path).read_text())
         if not report.get("per_episode"):
             raise SystemExit(f"{path} has no per_episode records: not a `cpp-mujoco eval` report")
         starts = start_distances(report)
         episodes = [{**e, "start_distance": starts[e["seed"]]} for e in report["per_episode"]]
-        mode = report["protocol"]["mode"]
-        results.append({"report": path, "mode": mode, "outcomes": outcomes(episodes)})
-        episodes_by_mode.setdefault(mode, []).extend(episodes)
-    pooled = {mode: {**outcomes(eps), "reports": [r["report"] for r in results if r["mode"] == mode]}
-              for mode, eps in episodes_by_mode.items()}
+        mode, task = report["protocol"]["mode"], report["task"]
+        results.append({"report": path, "task": task, "mode": mode,
+                        "outcomes": outcomes(episodes, get_spec(task).target.action)})
+        episodes_by_policy.setdefault((task, mode), []).extend(episodes)
+    # pooled per task and policy (the protocol's mode, or samples)
+    pooled = [{"task": task, "mode": mode, "reports": [r["report"] for r in results if (r["task"], r["mode"]) == (task, mode)],
+               **outcomes(eps, get_spec(task).target.action)} for (task, mode), eps in episodes_by_policy.items()]
     command = "python benchmarks/episode_outcomes.py " + " ".join(sys.argv[1:] if argv is None else argv)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -39,8 +39,9 @@ def run_episodes(agent, env_fn: Callable[[], gym.Env], seeds: list[int], paralle
     """Play one episode per seed with `agent.policy(..., mode=mode)`, `parallel` envs batched
     through the policy. Returns per-episode dicts (seed, success, steps, steps_to_success, return;
     for envs that report ``info["target_distance"]``, also start_distance and closest_distance: m
-    from the eye to the nearest target at reset and at the episode's closest, which tell a failure
-    that never came near a target from one that reached it and did not act).
+    from the eye to the nearest target at reset and at the episode's closest, and in_reach_actions:
+    how often each action was taken with a target in reach (``phase_gt == "complete"``); they tell a
+    failure that never came near a target from one that reached it and did not act on it).
     Pass `envs` to reuse already-built envs (their count sets the parallelism). `observers` are
     the run's; the episodes use their evaluators (`Observer.evaluator`), which leave them untouched.
     Evaluators see `step["active"]` (B,): False for a slot whose seeds ran out (it repeats a
@@ -60,6 +61,8 @@ def run_episodes(agent, env_fn: Callable[[], gym.Env], seeds: list[int], paralle
     is_first = np.zeros(n, bool)
     last_action, last_reward = np.zeros(n, np.int64), np.zeros(n, np.float32)  # as the training driver records
     start_distance, closest = np.full(n, np.nan), np.full(n, np.nan)
+    reach_now = np.zeros(n, bool)                                    # a target in reach where the slot acts next
+    in_reach = np.zeros((n, envs[0].action_space.n), np.int64)   # actions taken with a target in reach
     evaluators = [o.evaluator(n) for o in observers or []]
 
     def start(i: int) -> None:
@@ -67,6 +70,8 @@ def run_episodes(agent, env_fn: Callable[[], gym.Env], seeds: list[int], paralle
             slot_seed[i] = queue.pop(0)
             obs_list[i], info = envs[i].reset(seed=slot_seed[i])
             start_distance[i] = closest[i] = info.get("target_distance", np.nan)
+            in_reach[i] = 0
+            reach_now[i] = info.get("phase_gt") == "complete"
             ret[i], length[i], is_first[i] = 0.0, 0, True
             last_action[i], last_reward[i] = 0, 0.0
         else:
@@ -91,6 +96,8 @@ def run_episodes(agent, env_fn: Callable[[], gym.Env], seeds: list[int], paralle
             ret[i] += r
             length[i] += 1
             closest[i] = min(closest[i], info.get("target_distance", np.nan))
+            in_reach[i, int(action[i])] += reach_now[i]        # chosen in the state before this step
+            reach_now[i] = info.get("phase_gt") == "complete"
             if term or trunc:
                 success = bool(info.get("success", False))
                 results.append({"seed": int(slot_seed[i]), "success": success, "steps": int(length[i]),
@@ -98,7 +105,8 @@ def run_episodes(agent, env_fn: Callable[[], gym.Env], seeds: list[int], paralle
                                 "return": float(ret[i])})
                 if not np.isnan(start_distance[i]):
                     results[-1].update(start_distance=round(float(start_distance[i]), 2),
-                                       closest_distance=round(float(closest[i]), 2))
+                                       closest_distance=round(float(closest[i]), 2),
+                                       in_reach_actions=in_reach[i].tolist())
                 start(i)
     if own:
         for env in envs:

@@ -12,6 +12,8 @@ def report(per_episode, mode="mode"):
 
 def test_outcomes_bin_successes_by_start_and_failures_by_closest_approach(tmp_path):
     outcomes = load_benchmark("episode_outcomes")
+    reach = {1: [0, 1] + [0] * 10, 2: [0, 0, 0, 0, 3, 0, 6, 0, 0, 0, 0, 0], 3: [0] * 12, 4: [0, 1] + [0] * 10,
+             5: [0] * 12}   # actions taken in reach; failure 2 turned (yaw_left) and walked (forward) there
     episodes = [  # seed, success, steps, start and closest distance (m)
         {"seed": 1, "success": True, "steps": 300, "start_distance": 21.0, "closest_distance": 2.0},
         {"seed": 2, "success": False, "steps": 1000, "start_distance": 22.0, "closest_distance": 3.0},
@@ -19,6 +21,7 @@ def test_outcomes_bin_successes_by_start_and_failures_by_closest_approach(tmp_pa
         {"seed": 4, "success": True, "steps": 700, "start_distance": 41.0, "closest_distance": 1.0},
         {"seed": 5, "success": False, "steps": 1000, "start_distance": 42.0, "closest_distance": 41.0},
     ]
+    episodes = [{**e, "in_reach_actions": reach[e["seed"]]} for e in episodes]
     paths = []
     for name, mode in (("a", "mode"), ("b", "sample")):
         paths.append(tmp_path / f"{name}.json")
@@ -34,7 +37,11 @@ def test_outcomes_bin_successes_by_start_and_failures_by_closest_approach(tmp_pa
     assert by_start[">= 40 m"]["median_steps_to_success"] == 700.0
     assert [b["failures"] for b in o["failures_by_closest"]] == [1, 0, 1, 1]   # in reach, -, 10-20, never near
     assert o["median_closest_of_failures"] == 15.0
-    assert set(result["pooled"]) == {"mode", "sample"} and result["pooled"]["mode"]["episodes"] == 5
+    in_reach = o["failures_in_reach"]
+    assert in_reach["failures"] == 1 and in_reach["median_steps"] == 9.0
+    assert in_reach["target_action"] == "attack" and in_reach["target_action_share"] == 0.0
+    assert in_reach["failures_never_target_action"] == 1 and in_reach["action_shares"]["forward"] == 6 / 9
+    assert [(p["mode"], p["episodes"]) for p in result["pooled"]] == [("mode", 5), ("sample", 5)]
     assert f"| {paths[0]} | mode | 40 (5) |" in out.with_suffix(".md").read_text()
 
 
@@ -43,5 +50,5 @@ def test_old_reports_get_their_start_distance_from_a_reset_of_the_task():
     old = report([{"seed": 2 ** 31, "success": False, "steps": 1000}])
     starts = outcomes.start_distances(old)
     assert 20.0 <= starts[2 ** 31] <= 46.0        # HarvestLog-v0 spawns 20-45 m from the nearest trunk
-    assert outcomes.outcomes([{**old["per_episode"][0], "start_distance": starts[2 ** 31]}])[
-        "failures_closest_unknown"] == 1
+    o = outcomes.outcomes([{**old["per_episode"][0], "start_distance": starts[2 ** 31]}], "attack")
+    assert o["failures_closest_unknown"] == 1 and o["failures_in_reach"] is None
