@@ -11,7 +11,8 @@ policy (``protocol.mode``), tells apart the ways an episode can fail on a foragi
 - the failures binned by their closest approach to any target (``closest_distance``): within
   ``REACH`` (a target could be hit and was not), within view of one, or never near;
 - what the failures that came within reach did there (``in_reach_actions``): how many steps they
-  spent in reach and which actions they took, the task's own (``attack`` / ``use``) among them.
+  spent in reach and which actions they took, the task's own (``attack`` / ``use``) among them;
+  and which actions the policy takes over all steps (``actions``).
 
 Reports written before the evaluation recorded ``start_distance`` / ``closest_distance`` get the
 start distance back from a reset of the task with the episode's seed (its spawn does not depend on
@@ -52,6 +53,16 @@ def start_distances(report: dict) -> dict[int, float]:
         env.close()
 
 
+def shares(counts: np.ndarray) -> dict[str, float]:
+    """Each action's share of the summed (episodes, actions) counts."""
+    total = counts.sum(0)
+    return {a: float(c / total.sum()) for a, c in zip(ACTIONS, total)}
+
+
+def top(action_shares: dict[str, float], k: int = 4) -> str:
+    return ", ".join(f"{a} {100 * v:.0f} %" for a, v in sorted(action_shares.items(), key=lambda kv: -kv[1])[:k])
+
+
 def bin_label(edges: tuple[float, ...], i: int) -> str:
     lo, hi = edges[i], edges[i + 1]
     return f">= {lo:g} m" if hi == np.inf else f"{lo:g}-{hi:g} m"
@@ -75,17 +86,16 @@ def outcomes(episodes: list[dict], target_action: str) -> dict:
     reached = np.array([e["in_reach_actions"] for e in failures if sum(e.get("in_reach_actions", ())) > 0])
     in_reach = None
     if len(reached):
-        total = reached.sum(0)
         in_reach = {"failures": len(reached), "median_steps": float(np.median(reached.sum(1))),
-                    "target_action": target_action,
-                    "target_action_share": float(total[ACTIONS.index(target_action)] / total.sum()),
-                    "failures_never_target_action": int((reached[:, ACTIONS.index(target_action)] == 0).sum()),
-                    "action_shares": {a: float(c / total.sum()) for a, c in zip(ACTIONS, total)}}
+                    "target_action": target_action, "action_shares": shares(reached),
+                    "failures_never_target_action": int((reached[:, ACTIONS.index(target_action)] == 0).sum())}
+        in_reach["target_action_share"] = in_reach["action_shares"][target_action]
+    taken = np.array([e["actions"] for e in episodes if "actions" in e])
     return {"episodes": len(episodes), "success_rate": 100.0 * (len(episodes) - len(failures)) / len(episodes),
             "by_start_distance": by_start, "failures": len(failures),
             "failures_closest_unknown": len(failures) - len(known), "failures_by_closest": by_closest,
             "median_closest_of_failures": float(np.median(known)) if known else None,
-            "failures_in_reach": in_reach}
+            "failures_in_reach": in_reach, "action_shares": shares(taken) if len(taken) else None}
 
 
 def markdown(results: list[dict], pooled: list[dict], command: str) -> str:
@@ -118,10 +128,12 @@ def markdown(results: list[dict], pooled: list[dict], command: str) -> str:
         r = o["failures_in_reach"]
         if r is None:
             continue
-        top = sorted(r["action_shares"].items(), key=lambda kv: -kv[1])[:4]
         md.append(f"| {name} | {mode} | {r['failures']} | {r['median_steps']:.0f} | {r['target_action']}: "
                   f"{100 * r['target_action_share']:.0f} % / {r['failures_never_target_action']} | "
-                  + ", ".join(f"{a} {100 * v:.0f} %" for a, v in top) + " |")
+                  f"{top(r['action_shares'])} |")
+    md += ["", "The actions over all steps of all episodes (reports without `actions` are left out):", "",
+           "| report | policy | most taken actions |", "|---|---|---|"]
+    md += [f"| {name} | {mode} | {top(o['action_shares'])} |" for name, mode, o in rows if o["action_shares"]]
     return "\n".join(md) + "\n"
 
 

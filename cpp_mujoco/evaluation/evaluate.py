@@ -39,9 +39,10 @@ def run_episodes(agent, env_fn: Callable[[], gym.Env], seeds: list[int], paralle
     """Play one episode per seed with `agent.policy(..., mode=mode)`, `parallel` envs batched
     through the policy. Returns per-episode dicts (seed, success, steps, steps_to_success, return;
     for envs that report ``info["target_distance"]``, also start_distance and closest_distance: m
-    from the eye to the nearest target at reset and at the episode's closest, and in_reach_actions:
-    how often each action was taken with a target in reach (``phase_gt == "complete"``); they tell a
-    failure that never came near a target from one that reached it and did not act on it).
+    from the eye to the nearest target at reset and at the episode's closest, and actions /
+    in_reach_actions: how often each action was taken in all and with a target in reach
+    (``phase_gt == "complete"``); they tell a failure that never came near a target from one that
+    reached it and did not act on it).
     Pass `envs` to reuse already-built envs (their count sets the parallelism). `observers` are
     the run's; the episodes use their evaluators (`Observer.evaluator`), which leave them untouched.
     Evaluators see `step["active"]` (B,): False for a slot whose seeds ran out (it repeats a
@@ -62,7 +63,8 @@ def run_episodes(agent, env_fn: Callable[[], gym.Env], seeds: list[int], paralle
     last_action, last_reward = np.zeros(n, np.int64), np.zeros(n, np.float32)  # as the training driver records
     start_distance, closest = np.full(n, np.nan), np.full(n, np.nan)
     reach_now = np.zeros(n, bool)                                    # a target in reach where the slot acts next
-    in_reach = np.zeros((n, envs[0].action_space.n), np.int64)   # actions taken with a target in reach
+    taken = np.zeros((n, envs[0].action_space.n), np.int64)      # actions taken in the episode
+    in_reach = np.zeros_like(taken)                                  # ... of them with a target in reach
     evaluators = [o.evaluator(n) for o in observers or []]
 
     def start(i: int) -> None:
@@ -70,7 +72,7 @@ def run_episodes(agent, env_fn: Callable[[], gym.Env], seeds: list[int], paralle
             slot_seed[i] = queue.pop(0)
             obs_list[i], info = envs[i].reset(seed=slot_seed[i])
             start_distance[i] = closest[i] = info.get("target_distance", np.nan)
-            in_reach[i] = 0
+            taken[i], in_reach[i] = 0, 0
             reach_now[i] = info.get("phase_gt") == "complete"
             ret[i], length[i], is_first[i] = 0.0, 0, True
             last_action[i], last_reward[i] = 0, 0.0
@@ -96,6 +98,7 @@ def run_episodes(agent, env_fn: Callable[[], gym.Env], seeds: list[int], paralle
             ret[i] += r
             length[i] += 1
             closest[i] = min(closest[i], info.get("target_distance", np.nan))
+            taken[i, int(action[i])] += 1
             in_reach[i, int(action[i])] += reach_now[i]        # chosen in the state before this step
             reach_now[i] = info.get("phase_gt") == "complete"
             if term or trunc:
@@ -106,7 +109,7 @@ def run_episodes(agent, env_fn: Callable[[], gym.Env], seeds: list[int], paralle
                 if not np.isnan(start_distance[i]):
                     results[-1].update(start_distance=round(float(start_distance[i]), 2),
                                        closest_distance=round(float(closest[i]), 2),
-                                       in_reach_actions=in_reach[i].tolist())
+                                       actions=taken[i].tolist(), in_reach_actions=in_reach[i].tolist())
                 start(i)
     if own:
         for env in envs:

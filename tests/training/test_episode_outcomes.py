@@ -21,7 +21,8 @@ def test_outcomes_bin_successes_by_start_and_failures_by_closest_approach(tmp_pa
         {"seed": 4, "success": True, "steps": 700, "start_distance": 41.0, "closest_distance": 1.0},
         {"seed": 5, "success": False, "steps": 1000, "start_distance": 42.0, "closest_distance": 41.0},
     ]
-    episodes = [{**e, "in_reach_actions": reach[e["seed"]]} for e in episodes]
+    episodes = [{**e, "in_reach_actions": reach[e["seed"]], "actions": [0] * 8 + [e["steps"]] + [0] * 3}
+                for e in episodes]   # strafe_left on every step
     paths = []
     for name, mode in (("a", "mode"), ("b", "sample")):
         paths.append(tmp_path / f"{name}.json")
@@ -41,6 +42,7 @@ def test_outcomes_bin_successes_by_start_and_failures_by_closest_approach(tmp_pa
     assert in_reach["failures"] == 1 and in_reach["median_steps"] == 9.0
     assert in_reach["target_action"] == "attack" and in_reach["target_action_share"] == 0.0
     assert in_reach["failures_never_target_action"] == 1 and in_reach["action_shares"]["forward"] == 6 / 9
+    assert o["action_shares"]["strafe_left"] == 1.0 and "strafe_left 100 %" in out.with_suffix(".md").read_text()
     assert [(p["mode"], p["episodes"]) for p in result["pooled"]] == [("mode", 5), ("sample", 5)]
     assert f"| {paths[0]} | mode | 40 (5) |" in out.with_suffix(".md").read_text()
 
@@ -51,4 +53,4 @@ def test_old_reports_get_their_start_distance_from_a_reset_of_the_task():
     starts = outcomes.start_distances(old)
     assert 20.0 <= starts[2 ** 31] <= 46.0        # HarvestLog-v0 spawns 20-45 m from the nearest trunk
     o = outcomes.outcomes([{**old["per_episode"][0], "start_distance": starts[2 ** 31]}], "attack")
-    assert o["failures_closest_unknown"] == 1 and o["failures_in_reach"] is None
+    assert o["failures_closest_unknown"] == 1 and o["failures_in_reach"] is None and o["action_shares"] is None

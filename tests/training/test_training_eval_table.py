@@ -66,7 +66,8 @@ def test_eval_on_the_task_defaults_of_a_variant_run(run_copy, tmp_path):
     assert episode["success"] or episode["steps"] == 1000      # not the run's 50-step limit
     # the task's spawn rule (20-45 m from the nearest trunk), and how close the episode came to one
     assert 19.0 < episode["start_distance"] < 46.0 and episode["closest_distance"] <= episode["start_distance"]
-    assert len(episode["in_reach_actions"]) == 12 and sum(episode["in_reach_actions"]) <= episode["steps"]
+    assert sum(episode["actions"]) == episode["steps"] and len(episode["in_reach_actions"]) == 12
+    assert all(0 <= r <= a for r, a in zip(episode["in_reach_actions"], episode["actions"]))
     assert json.loads(protocol)["protocol"]["max_steps"] == 50
     assert (run_copy / "eval.json").read_text() == protocol and "eval-task.json" in result.stdout
 
