@@ -63,9 +63,14 @@ def top(action_shares: dict[str, float], k: int = 4) -> str:
     return ", ".join(f"{a} {100 * v:.0f} %" for a, v in sorted(action_shares.items(), key=lambda kv: -kv[1])[:k])
 
 
+def in_bin(edges: tuple[float, ...], i: int, d: float) -> bool:
+    """Bins are (lo, hi], the first [0, hi]: a target at exactly REACH is in reach, as for `attack`."""
+    return (edges[i] < d or i == 0) and d <= edges[i + 1]
+
+
 def bin_label(edges: tuple[float, ...], i: int) -> str:
     lo, hi = edges[i], edges[i + 1]
-    return f">= {lo:g} m" if hi == np.inf else f"{lo:g}-{hi:g} m"
+    return f"> {lo:g} m" if hi == np.inf else f"{lo:g}-{hi:g} m"
 
 
 def outcomes(episodes: list[dict], target_action: str) -> dict:
@@ -73,7 +78,7 @@ def outcomes(episodes: list[dict], target_action: str) -> dict:
     within reach did there, for episodes that carry their ``start_distance``."""
     by_start = []
     for i in range(len(START_BINS) - 1):
-        rows = [e for e in episodes if START_BINS[i] <= e["start_distance"] < START_BINS[i + 1]]
+        rows = [e for e in episodes if in_bin(START_BINS, i, e["start_distance"])]
         wins = [e["steps"] for e in rows if e["success"]]
         by_start.append({"bin": bin_label(START_BINS, i), "episodes": len(rows),
                          "success_rate": 100.0 * len(wins) / len(rows) if rows else None,
@@ -81,7 +86,7 @@ def outcomes(episodes: list[dict], target_action: str) -> dict:
     failures = [e for e in episodes if not e["success"]]
     known = [e["closest_distance"] for e in failures if "closest_distance" in e]
     by_closest = [{"bin": bin_label(CLOSEST_BINS, i),
-                   "failures": int(sum(CLOSEST_BINS[i] <= d < CLOSEST_BINS[i + 1] for d in known))}
+                   "failures": int(sum(in_bin(CLOSEST_BINS, i, d) for d in known))}
                   for i in range(len(CLOSEST_BINS) - 1)]
     reached = np.array([e["in_reach_actions"] for e in failures if sum(e.get("in_reach_actions", ())) > 0])
     in_reach = None
@@ -95,7 +100,8 @@ def outcomes(episodes: list[dict], target_action: str) -> dict:
             "by_start_distance": by_start, "failures": len(failures),
             "failures_closest_unknown": len(failures) - len(known), "failures_by_closest": by_closest,
             "median_closest_of_failures": float(np.median(known)) if known else None,
-            "failures_in_reach": in_reach, "action_shares": shares(taken) if len(taken) else None}
+            "failures_in_reach": in_reach, "action_shares": shares(taken) if len(taken) else None,
+            "episodes_with_actions": len(taken)}
 
 
 def markdown(results: list[dict], pooled: list[dict], command: str) -> str:
@@ -132,8 +138,9 @@ def markdown(results: list[dict], pooled: list[dict], command: str) -> str:
                   f"{100 * r['target_action_share']:.0f} % / {r['failures_never_target_action']} | "
                   f"{top(r['action_shares'])} |")
     md += ["", "The actions over all steps of all episodes (reports without `actions` are left out):", "",
-           "| report | policy | most taken actions |", "|---|---|---|"]
-    md += [f"| {name} | {mode} | {top(o['action_shares'])} |" for name, mode, o in rows if o["action_shares"]]
+           "| report | policy | episodes | most taken actions |", "|---|---|---|---|"]
+    md += [f"| {name} | {mode} | {o['episodes_with_actions']} | {top(o['action_shares'])} |"
+           for name, mode, o in rows if o["action_shares"]]
     return "\n".join(md) + "\n"
 
 

@@ -107,8 +107,7 @@ def run_episodes(agent, env_fn: Callable[[], gym.Env], seeds: list[int], paralle
                                 "steps_to_success": int(length[i]) if success else limit,
                                 "return": float(ret[i])})
                 if not np.isnan(start_distance[i]):
-                    results[-1].update(start_distance=round(float(start_distance[i]), 2),
-                                       closest_distance=round(float(closest[i]), 2),
+                    results[-1].update(start_distance=float(start_distance[i]), closest_distance=float(closest[i]),
                                        actions=taken[i].tolist(), in_reach_actions=in_reach[i].tolist())
                 start(i)
     if own:
