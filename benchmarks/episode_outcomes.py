@@ -4,7 +4,7 @@
         --out benchmarks/results/rehearse_mid_seeds/outcomes
 
 Reads `cpp-mujoco eval` reports (their ``per_episode`` records) and, per report and pooled per
-policy (``protocol.mode``), tells apart the ways an episode can fail on a foraging task:
+task and policy (``protocol.mode``), tells apart the ways an episode can fail on a foraging task:
 
 - success rate by the distance from the eye to the nearest target at reset (the task's spawn
   rule): does the policy fail more often the farther the tree;
@@ -16,8 +16,8 @@ policy (``protocol.mode``), tells apart the ways an episode can fail on a foragi
 
 Reports written before the evaluation recorded ``start_distance`` / ``closest_distance`` get the
 start distance back from a reset of the task with the episode's seed (its spawn does not depend on
-the policy); their closest approach is unknown and counted apart, as are their actions in reach. Writes ``<out>.json`` and
-``<out>.md``.
+the policy); their closest approach is unknown and counted apart, and their actions are left out.
+Writes ``<out>.json`` and ``<out>.md``.
 """
 
 from __future__ import annotations
@@ -91,10 +91,11 @@ def outcomes(episodes: list[dict], target_action: str) -> dict:
     reached = np.array([e["in_reach_actions"] for e in failures if sum(e.get("in_reach_actions", ())) > 0])
     in_reach = None
     if len(reached):
+        reach_shares = shares(reached)
         in_reach = {"failures": len(reached), "median_steps": float(np.median(reached.sum(1))),
-                    "target_action": target_action, "action_shares": shares(reached),
+                    "target_action": target_action, "action_shares": reach_shares,
+                    "target_action_share": reach_shares[target_action],
                     "failures_never_target_action": int((reached[:, ACTIONS.index(target_action)] == 0).sum())}
-        in_reach["target_action_share"] = in_reach["action_shares"][target_action]
     taken = np.array([e["actions"] for e in episodes if "actions" in e])
     return {"episodes": len(episodes), "success_rate": 100.0 * (len(episodes) - len(failures)) / len(episodes),
             "by_start_distance": by_start, "failures": len(failures),
