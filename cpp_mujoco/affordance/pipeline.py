@@ -22,8 +22,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from cpp_mujoco.affordance.score import (INTRINSIC_SCALE, IntrinsicReward, affordance_score, concentration,
-                                         peak_near_centre, zoom_observation)
+from cpp_mujoco.affordance.score import (INTRINSIC_SCALE, SIGMA_FRAC, IntrinsicReward, affordance_score,
+                                         concentration, peak_near_centre, zoom_observation)
 from cpp_mujoco.training.jump_labels import JumpLabeler, Resolved
 
 
@@ -46,13 +46,17 @@ class PipelineStep:
 class AffordancePipeline:
     def __init__(self, predictor, task, num_envs: int = 1, gamma: float = 0.997, max_steps: int = 64,
                  centre_frac: float = 0.5, zoom_kwargs: dict | None = None,
-                 intrinsic_scale: float = INTRINSIC_SCALE, intrinsic_reward: str = "gated"):
+                 intrinsic_scale: float = INTRINSIC_SCALE, intrinsic_reward: str = "gated",
+                 intrinsic_sigma: float = SIGMA_FRAC):
         self.predictor = predictor
         self.task = task
         self.num_envs = num_envs
         self.centre_frac = centre_frac
         self.zoom_kwargs = dict(zoom_kwargs or {})   # passed to score.zoom_window (rel, fill, ...)
         self.intrinsic = IntrinsicReward(num_envs, scale=intrinsic_scale, kind=intrinsic_reward, gamma=gamma)
+        # The intrinsic reward's own centre weighting; the score that zoom, jumps and PACC read keeps
+        # DESIGN's sigma (docs/decisions.md "`intrinsic_sigma`").
+        self.intrinsic_sigma = intrinsic_sigma
         self.labelers = [JumpLabeler(gamma=gamma, max_steps=max_steps) for _ in range(num_envs)]
 
     def reset_envs(self, rgb: np.ndarray, which=None, envs=None) -> PipelineStep:
@@ -67,6 +71,13 @@ class AffordancePipeline:
         self.intrinsic.reset(i)
         return self.labelers[i].flush_episode_end()
 
+    def intrinsic_score(self, maps: np.ndarray, score: np.ndarray | None = None) -> np.ndarray:
+        """The score ``(N,)`` the intrinsic reward is computed from: ``score`` (DESIGN's, if given)
+        when ``intrinsic_sigma`` is DESIGN's sigma, else the maps' score at ``intrinsic_sigma``."""
+        if score is not None and self.intrinsic_sigma == SIGMA_FRAC:
+            return score
+        return np.asarray(affordance_score(maps, self.intrinsic_sigma)).reshape(len(maps))
+
     def step(self, rgb: np.ndarray, rewards, envs=None) -> PipelineStep:
         rgb = np.asarray(rgb)
         n = self.num_envs
@@ -75,7 +86,7 @@ class AffordancePipeline:
             self.predictor.predict(rgb, self.task)
         score = np.asarray(affordance_score(maps)).reshape(n)
         conc = np.asarray(concentration(maps)).reshape(n)
-        intrinsic = np.asarray(self.intrinsic.step(score)).reshape(n)
+        intrinsic = np.asarray(self.intrinsic.step(self.intrinsic_score(maps, score))).reshape(n)
         zoom = np.array([lab.wants_zoom(p) for lab, p in zip(self.labelers, conc)])
         zoomed_rgb = np.zeros_like(rgb)
         zoomed_maps = np.zeros_like(maps)

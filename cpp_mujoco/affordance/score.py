@@ -19,6 +19,7 @@ from typing import NamedTuple
 import numpy as np
 
 INTRINSIC_SCALE = 0.01
+SIGMA_FRAC = 0.5  # the centre Gaussian's sigma as a fraction of the frame (DESIGN 4.2)
 
 
 # ---- affordance score ---------------------------------------------------------------------------
@@ -31,12 +32,12 @@ def _gaussian(h: int, w: int, sigma_frac: float) -> np.ndarray:
     return g
 
 
-def gaussian_weights(h: int, w: int, sigma_frac: float = 0.5) -> np.ndarray:
+def gaussian_weights(h: int, w: int, sigma_frac: float = SIGMA_FRAC) -> np.ndarray:
     """The centred Gaussian G (H, W), float64, peak 1 at the image centre, sigma = frac * H, frac * W."""
     return _gaussian(int(h), int(w), float(sigma_frac))
 
 
-def affordance_score(m: np.ndarray, sigma_frac: float = 0.5) -> np.ndarray | float:
+def affordance_score(m: np.ndarray, sigma_frac: float = SIGMA_FRAC) -> np.ndarray | float:
     """s = mean(M * G) / mean(G): a centre-weighted mean of the map, in [0, 1].
 
     ``m`` is ``(H, W)`` (returns a float) or ``(..., H, W)`` (returns an array of the leading shape).
@@ -101,6 +102,19 @@ class IntrinsicReward:
         return float(r[0]) if scalar else r
 
     __call__ = step
+
+    def stream(self, scores: np.ndarray, is_first: np.ndarray) -> np.ndarray:
+        """The rewards of ``num_envs`` recorded streams ``(num_envs, T)``, as :meth:`step` gave them
+        live: the state is reset where ``is_first`` and before the first step, so a stream that
+        starts mid-episode (a wrapped replay ring) gets the episode-start reward there."""
+        scores = np.asarray(scores, dtype=np.float64).reshape(self.num_envs, -1)
+        is_first = np.asarray(is_first, dtype=bool).reshape(scores.shape)
+        self.reset()
+        out = np.empty_like(scores)
+        for t in range(scores.shape[1]):
+            self.reset(is_first[:, t])
+            out[:, t] = self.step(scores[:, t])
+        return out
 
     def state_dict(self) -> dict:
         return {"best": self.best.copy(), "scale": self.scale, "kind": self.kind, "gamma": self.gamma}

@@ -37,8 +37,9 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from cpp_mujoco.affordance.score import INTRINSIC_SCALE
+from cpp_mujoco.affordance.score import INTRINSIC_SCALE, SIGMA_FRAC, IntrinsicReward
 from cpp_mujoco.training.agents import Observer
+from cpp_mujoco.training.jump_labels import discounted_mean
 
 LABEL_FIELDS = ("intrinsic", "jump", "jump_mask", "delta", "long_return", "long_mask")
 
@@ -51,7 +52,8 @@ def to_channel(maps: np.ndarray) -> np.ndarray:
 class AffordanceObserver(Observer):
     def __init__(self, task: str, num_envs: int, image_shape: tuple[int, int, int], predictor=None,
                  gamma: float = 0.997, max_steps: int = 64, labels: bool = True, image_key: str = "rgb",
-                 intrinsic_scale: float = INTRINSIC_SCALE, intrinsic_reward: str = "gated"):
+                 intrinsic_scale: float = INTRINSIC_SCALE, intrinsic_reward: str = "gated",
+                 intrinsic_sigma: float = SIGMA_FRAC):
         from cpp_mujoco.affordance import task_index
         from cpp_mujoco.affordance.pipeline import AffordancePipeline
         from cpp_mujoco.affordance.predictor import AffordancePredictor
@@ -64,7 +66,7 @@ class AffordanceObserver(Observer):
         self.predictor = predictor if predictor is not None else AffordancePredictor.load()
         self.pipe = AffordancePipeline(self.predictor, self.task, num_envs=num_envs, gamma=gamma,
                                        max_steps=max_steps, intrinsic_scale=intrinsic_scale,
-                                       intrinsic_reward=intrinsic_reward)
+                                       intrinsic_reward=intrinsic_reward, intrinsic_sigma=intrinsic_sigma)
         h, w = image_shape[:2]
         self.channel_shape = (h, w, 1)
         f32 = np.float32
@@ -142,6 +144,38 @@ class AffordanceObserver(Observer):
             replay.set("long_return", flat, np.float32(g))
             replay.set("long_mask", flat, np.float32(1.0))
         self._writes = []
+
+    # -- a warm start's replay ------------------------------------------------------------------
+    def relabel(self, replay, source: dict[str, Any]) -> None:
+        """Rewrite the loaded replay's intrinsic rewards, and the long-term returns G built on them,
+        with this run's intrinsic reward when the run the replay came from (config ``source``)
+        computed it differently; from the stored affordance maps (rounded to 1/255, as the policy
+        reads them). Jump decisions and Delta do not depend on it and are kept. A stream whose
+        oldest step is mid-episode (a wrapped ring) is relabelled as if that episode began there."""
+        p = self.pipe
+        mine = {"intrinsic_reward": p.intrinsic.kind, "intrinsic_scale": p.intrinsic.scale,
+                "intrinsic_sigma": p.intrinsic_sigma}
+        changed = {k: (source[k], v) for k, v in mine.items() if source[k] != v}
+        if not changed:
+            return
+        if not self.labels:
+            raise ValueError(f"the replay's intrinsic reward differs from this run's ({changed}, saved vs now) "
+                             f"and it holds no affordance maps to recompute it from")
+        gamma, chunk = p.intrinsic.gamma, 2048
+        for env in range(replay.num_envs):
+            pos = replay.stream(env)
+            first = replay.data["is_first"][env, pos].copy()
+            first[:1] = True   # a wrapped ring's oldest step may be mid-episode: start one there
+            stored = replay.data["affordance"][env, pos, ..., 0]
+            score = np.concatenate([p.intrinsic_score(stored[i:i + chunk] / 255.0)
+                                    for i in range(0, len(pos), chunk)]) if len(pos) else np.zeros(0)
+            live = IntrinsicReward(1, scale=p.intrinsic.scale, kind=p.intrinsic.kind, gamma=gamma)
+            intrinsic = np.where(first, 0.0, live.stream(score[None], first[None])[0]).astype(np.float32)
+            replay.data["intrinsic"][env, pos] = intrinsic
+            u = replay.data["reward"][env, pos].astype(np.float64) + intrinsic
+            delta = replay.data["delta"][env, pos]
+            for j in np.flatnonzero(replay.data["long_mask"][env, pos] > 0):
+                replay.data["long_return"][env, pos[j]] = discounted_mean(u[j + 1:j + int(delta[j])], gamma)
 
     # -- logging and checkpoints --------------------------------------------------------------
     def metrics(self) -> dict[str, float]:

@@ -60,6 +60,11 @@ class Observer:
         """After the step went into replay at flat `index` (B,); agent_info is the policy's info
         for this step (None during prefill)."""
 
+    def relabel(self, replay, source: dict[str, Any]) -> None:
+        """A warm start (`init_replay`) loaded another run's replay; ``source`` is that run's
+        config with every field filled in. Rewrite this observer's fields where this run computes
+        them differently, or raise ValueError if they cannot be. Default: nothing to rewrite."""
+
     def evaluator(self, num_envs: int) -> "Observer":
         """The observer of `num_envs` evaluation envs (see the module docstring). Default: one that
         adds nothing."""
@@ -109,7 +114,8 @@ def _affordance_observer(cfg: TrainConfig, obs_space: gym.spaces.Dict, labels: b
     return AffordanceObserver(cfg.task, cfg.num_envs, obs_space["rgb"].shape,
                               predictor=AffordancePredictor.load(device=device, labels=cfg.affordance_labels),
                               gamma=float(core.behavior.gamma), labels=labels,
-                              intrinsic_scale=cfg.intrinsic_scale, intrinsic_reward=cfg.intrinsic_reward)
+                              intrinsic_scale=cfg.intrinsic_scale, intrinsic_reward=cfg.intrinsic_reward,
+                              intrinsic_sigma=cfg.intrinsic_sigma)
 
 
 def _build_ls_imagine(cfg: TrainConfig, obs_space: gym.spaces.Dict, act_space: gym.spaces.Discrete) -> Built:

@@ -24,7 +24,7 @@ from typing import Any
 
 import yaml
 
-from cpp_mujoco.affordance.score import INTRINSIC_REWARDS, INTRINSIC_SCALE
+from cpp_mujoco.affordance.score import INTRINSIC_REWARDS, INTRINSIC_SCALE, SIGMA_FRAC
 from cpp_mujoco.cognition.stack import CPP_AGENTS
 from cpp_mujoco.envs.spec import SpawnRule
 
@@ -94,6 +94,9 @@ class TrainConfig:
     intrinsic_scale: float = INTRINSIC_SCALE  # r_int = scale * s_t at a new best (DESIGN 4.2; docs/learning.md)
     intrinsic_reward: str = "gated"       # gated (DESIGN 4.2) | potential (scale * (gamma s_t - s_{t-1});
                                           # docs/decisions.md "Potential-based intrinsic reward")
+    intrinsic_sigma: float = SIGMA_FRAC  # sigma (fraction of the frame) of the centre weighting of the score
+                                          # the intrinsic reward is computed from; zoom, jumps and PACC keep
+                                          # DESIGN's 0.5 (docs/decisions.md "`intrinsic_sigma`")
     affordance_labels: str = "reach"      # which shipped affordance nets: reach (unet.pt) | zoom
                                           # (virtual zoom-in labels; HarvestLog-v0 only so far)
     pacc: str = "paper"                   # cpp agents: paper (Table 5 on the raw score) | calibrated
@@ -291,6 +294,8 @@ def resolve(cfg: TrainConfig, agent_overrides: dict[str, Any] | None = None) -> 
             raise ValueError(f"{name} must be in [0, 1], got {getattr(cfg, name)}")
     if not cfg.intrinsic_scale >= 0:
         raise ValueError(f"intrinsic_scale must be >= 0, got {cfg.intrinsic_scale}")
+    if not cfg.intrinsic_sigma > 0:
+        raise ValueError(f"intrinsic_sigma must be > 0, got {cfg.intrinsic_sigma}")
     if cfg.intrinsic_reward not in INTRINSIC_REWARDS:
         raise ValueError(f"unknown intrinsic_reward {cfg.intrinsic_reward!r}; valid: {', '.join(INTRINSIC_REWARDS)}")
     if not cfg.task.startswith("dmc/"):
@@ -318,6 +323,12 @@ def resolve(cfg: TrainConfig, agent_overrides: dict[str, Any] | None = None) -> 
 
 _FIELD_DEFAULTS = {f.name: f.default for f in dataclasses.fields(TrainConfig)
                    if f.default is not dataclasses.MISSING}
+
+
+def with_defaults(saved: dict[str, Any]) -> dict[str, Any]:
+    """A saved config dict with the top-level fields added after it was saved at their defaults
+    (what they meant for that run)."""
+    return {**_FIELD_DEFAULTS, **saved}
 
 
 def config_diff(saved: dict[str, Any], new: dict[str, Any]) -> list[str]:

@@ -43,6 +43,18 @@ from dataclasses import dataclass, field
 from typing import NamedTuple
 
 
+def discounted_mean(u, gamma: float) -> float:
+    """``sum_k gamma^k u_k / sum_k gamma^k`` over ``u`` in order (0 for none): G of a jump whose
+    inside steps' ``reward + intrinsic`` are ``u`` (module docstring)."""
+    num = den = 0.0
+    w = 1.0
+    for x in u:
+        num += w * float(x)
+        den += w
+        w *= gamma
+    return num / den if den else 0.0
+
+
 class Resolved(NamedTuple):
     index: int
     delta: int
@@ -157,15 +169,7 @@ class JumpLabeler:
         return out
 
     def _mean_u(self, j: int, delta: int) -> float:
-        if delta <= 1:
-            return 0.0
-        num = den = 0.0
-        w = 1.0
-        for k in range(1, delta):
-            num += w * self._u[j + k]
-            den += w
-            w *= self.gamma
-        return num / den
+        return discounted_mean([self._u[j + k] for k in range(1, delta)], self.gamma)
 
     def _trim(self) -> None:
         first = self._pending[0][0] if self._pending else self.index + 1

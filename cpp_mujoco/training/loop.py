@@ -36,7 +36,7 @@ import torch
 from cpp_mujoco.evaluation.evaluate import write_report
 from cpp_mujoco.training import agents as agent_registry
 from cpp_mujoco.training import checkpoint as ckpt
-from cpp_mujoco.training.config import TrainConfig, config_diff
+from cpp_mujoco.training.config import TrainConfig, config_diff, with_defaults
 from cpp_mujoco.training.driver import Driver
 from cpp_mujoco.training.envs import eval_seeds, make_task_env, max_steps, train_env_fns
 from cpp_mujoco.training.logging import Logger
@@ -105,7 +105,9 @@ class Trainer:
         steps. Counters and the observers' state (cognition memory, feature statistics) start fresh:
         they belong to the other run's env streams. Refuses another agent, an agent config that
         differs beyond the training hyperparameters (agent.config.TUNABLE_FIELDS), or (with
-        `init_replay`) a replay that does not fit; the run then does not start."""
+        `init_replay`) a replay that does not fit; the run then does not start. The observers
+        rewrite what they label in the loaded replay where this run labels it differently
+        (`Observer.relabel`: e.g. another intrinsic reward)."""
         try:
             found = ckpt.find(source)
         except ValueError as e:
@@ -123,6 +125,8 @@ class Trainer:
         if replay is not None:
             try:
                 self.replay.extend(replay)
+                for o in self.observers:
+                    o.relabel(self.replay, with_defaults(manifest["config"]))
             except ValueError as e:
                 raise IncompatibleConfig(f"init_replay from {found}: {e}") from None
         return found

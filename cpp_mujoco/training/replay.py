@@ -81,6 +81,11 @@ class Replay:
         index = np.asarray(index)
         self.data[key][index // self.cap, index % self.cap] = value
 
+    def stream(self, env: int) -> np.ndarray:
+        """Positions of env's valid steps in the order they were written (oldest first)."""
+        count = int(self.count[env])
+        return (self.pos[env] - count + np.arange(count)) % self.cap
+
     # -- sampling -----------------------------------------------------------------------------
     def can_sample(self) -> bool:
         return bool((self.count >= self.length).any())

@@ -91,3 +91,23 @@ def test_pipeline_on_real_env_with_shipped_weights():
     env.close()
     assert zooms >= 1
     assert isinstance(pipe.end_episode(0), list)
+
+
+def test_pipeline_intrinsic_sigma_changes_the_intrinsic_reward_only():
+    """intrinsic_sigma weights the score the intrinsic reward is computed from; the score zoom,
+    jumps and PACC read keeps DESIGN's sigma."""
+    from cpp_mujoco.affordance.score import affordance_score
+
+    seq = [_spot(1.0, c=56)[None], _spot(1.0, c=32)[None]]   # a target turned from the edge to the centre
+    rgb = np.zeros((1, 64, 64, 3), np.uint8)
+    outs = {}
+    for sigma in (0.5, 0.2):
+        pipe = AffordancePipeline(FakePredictor(list(seq), zoom_value=0.0), "HarvestLog-v0", gamma=1.0,
+                                  intrinsic_scale=1.0, intrinsic_reward="potential", intrinsic_sigma=sigma)
+        outs[sigma] = [pipe.reset_envs(rgb), pipe.step(rgb, [0.0])]
+    for a, b in zip(*outs.values()):
+        np.testing.assert_array_equal(a.score, b.score)
+    gain = {sigma: affordance_score(seq[1][0], sigma) - affordance_score(seq[0][0], sigma) for sigma in outs}
+    for sigma, (_, turned) in outs.items():
+        assert turned.intrinsic[0] == pytest.approx(gain[sigma])
+    assert gain[0.2] > 2 * gain[0.5] > 0

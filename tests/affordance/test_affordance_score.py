@@ -38,6 +38,21 @@ def test_score_rectangular_sigma_per_axis():
     assert affordance_score(m) == pytest.approx(0.218912, abs=1e-6)  # 2 * .666144 / (4 * (.855345 + .666144))
 
 
+def test_score_sigma_sharpens_the_centre_weighting():
+    """A narrower sigma scores a target at the edge of the view lower relative to one at the centre."""
+    centre, edge = _spot_map(32), _spot_map(56)
+    for sigma in (0.5, 0.2):   # the spots' column weights (the rows' cancel out); centre column 31.5
+        g = lambda cols: np.exp(-(np.array(cols) - 31.5) ** 2 / (2 * (sigma * 64) ** 2)).sum()
+        assert affordance_score(edge, sigma) / affordance_score(centre, sigma) == pytest.approx(g([55, 56]) / g([31, 32]))
+    assert affordance_score(edge, 0.2) / affordance_score(centre, 0.2) < 0.2 < 0.6 < affordance_score(edge) / affordance_score(centre)
+
+
+def _spot_map(col: int) -> np.ndarray:
+    m = np.zeros((64, 64))
+    m[30:34, col - 1:col + 1] = 1.0
+    return m
+
+
 def test_score_batched():
     maps = np.zeros((2, 3, 3))
     maps[0, 1, 1] = 1.0
@@ -75,6 +90,26 @@ def test_potential_intrinsic_reward_sequence_and_reset():
     v.step(np.array([0.1, 0.2]))
     v.reset(np.array([False, True]))
     np.testing.assert_allclose(v.step(np.array([0.3, 0.3])), [2.0 * (0.3 - 0.1), 0.0])
+
+
+@pytest.mark.parametrize("kind", ["gated", "potential"])
+def test_intrinsic_reward_stream_replays_the_live_rewards(kind):
+    """stream() over recorded (num_envs, T) scores gives what step() gave live, resetting at is_first."""
+    rng = np.random.default_rng(0)
+    scores = rng.random((2, 30))
+    first = rng.random((2, 30)) < 0.15
+    first[:, 0] = True
+    live = IntrinsicReward(num_envs=2, scale=1.0, kind=kind, gamma=0.9)
+    expected = np.empty_like(scores)
+    for t in range(30):
+        live.reset(first[:, t])
+        expected[:, t] = live.step(scores[:, t])
+    other = IntrinsicReward(num_envs=2, scale=1.0, kind=kind, gamma=0.9)
+    other.step(np.array([0.9, 0.9]))                       # state from before is dropped
+    np.testing.assert_allclose(other.stream(scores, first), expected)
+    # a stream that starts mid-episode (a wrapped ring) starts as an episode does
+    first[:, 0] = False
+    np.testing.assert_allclose(other.stream(scores, first), expected)
 
 
 def test_intrinsic_reward_state_round_trip_and_refusals():

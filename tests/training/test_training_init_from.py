@@ -61,6 +61,13 @@ def test_init_replay_also_starts_with_the_source_replay(tiny_run, tmp_path):
     bare = ckpt.save(tmp_path / "bare", 240, state, None, manifest["config"])
     with pytest.raises(IncompatibleConfig, match="holds no replay; nothing was loaded"):
         trainer(tmp_path / "b", "--set", f"init_from={bare}", "--set", "init_replay=true").setup()
+    # Another intrinsic reward is recomputed from the replay's affordance maps
+    # (tests/training/test_training_relabel.py); a dreamerv3 replay has none, so the run does not start.
+    with pytest.raises(IncompatibleConfig, match="intrinsic_sigma.*no affordance maps"):
+        trainer(tmp_path / "c", "--set", f"init_from={source}", "--set", "init_replay=true",
+                "--set", "replay_capacity=2000", "--set", "intrinsic_sigma=0.2").setup()
+    with pytest.raises(ValueError, match="intrinsic_sigma must be > 0"):
+        trainer(tmp_path / "d", "--set", "intrinsic_sigma=0")
 
 
 def test_init_from_refuses_another_agent_or_config_and_a_missing_checkpoint(tiny_run, tmp_path):
