@@ -114,7 +114,8 @@ def markdown(results: list[dict], pooled: list[dict], command: str) -> str:
           "| report | policy | all | " + " | ".join(b["bin"] for b in results[0]["outcomes"]["by_start_distance"]) + " |",
           "|---|---|---|" + "---|" * (len(START_BINS) - 1)]
     rows = [(r["report"], r["mode"], r["outcomes"]) for r in results] + \
-           [(f"**{p['task']}, pooled ({len(p['reports'])} reports)**", p["mode"], p) for p in pooled]
+           [(f"**{p['task']}, pooled ({len(p['reports'])} report{'s' * (len(p['reports']) != 1)})**", p["mode"], p)
+            for p in pooled]
     for name, mode, o in rows:
         cells = " | ".join(f"{pct(b['success_rate'])} ({b['episodes']})" for b in o["by_start_distance"])
         md.append(f"| {name} | {mode} | {o['success_rate']:.0f} ({o['episodes']}) | {cells} |")
