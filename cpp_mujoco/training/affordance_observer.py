@@ -167,8 +167,9 @@ class AffordanceObserver(Observer):
             first = replay.data["is_first"][env, pos].copy()
             first[:1] = True   # a wrapped ring's oldest step may be mid-episode: start one there
             stored = replay.data["affordance"][env, pos, ..., 0]
-            score = np.concatenate([p.intrinsic_score(stored[i:i + chunk] / 255.0)
-                                    for i in range(0, len(pos), chunk)]) if len(pos) else np.zeros(0)
+            score = np.zeros(len(pos))
+            for i in range(0, len(pos), chunk):   # in chunks: a float64 copy of 50k maps is 1.6 GB
+                score[i:i + chunk] = p.intrinsic_score(stored[i:i + chunk] / 255.0)
             live = IntrinsicReward(1, scale=p.intrinsic.scale, kind=p.intrinsic.kind, gamma=gamma)
             intrinsic = np.where(first, 0.0, live.stream(score[None], first[None])[0]).astype(np.float32)
             replay.data["intrinsic"][env, pos] = intrinsic

@@ -125,8 +125,9 @@ class Trainer:
         if replay is not None:
             try:
                 self.replay.extend(replay)
+                source = with_defaults(manifest["config"])
                 for o in self.observers:
-                    o.relabel(self.replay, with_defaults(manifest["config"]))
+                    o.relabel(self.replay, source)
             except ValueError as e:
                 raise IncompatibleConfig(f"init_replay from {found}: {e}") from None
         return found

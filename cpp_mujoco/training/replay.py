@@ -81,10 +81,11 @@ class Replay:
         index = np.asarray(index)
         self.data[key][index // self.cap, index % self.cap] = value
 
-    def stream(self, env: int) -> np.ndarray:
-        """Positions of env's valid steps in the order they were written (oldest first)."""
-        count = int(self.count[env])
-        return (self.pos[env] - count + np.arange(count)) % self.cap
+    def stream(self, env: int, length: int | None = None) -> np.ndarray:
+        """Positions of env's newest `length` steps (default: all valid ones) in the order they
+        were written, oldest first."""
+        n = int(self.count[env]) if length is None else length
+        return (self.pos[env] - n + np.arange(n)) % self.cap
 
     # -- sampling -----------------------------------------------------------------------------
     def can_sample(self) -> bool:
@@ -143,7 +144,7 @@ class Replay:
 
     def recent(self, env: int, length: int) -> dict[str, np.ndarray]:
         """The newest `length` steps of one stream (1, length, ...)."""
-        t = (self.pos[env] - length + np.arange(length)) % self.cap
+        t = self.stream(env, length)
         return {k: arr[env][t][None] for k, arr in self.data.items()}
 
     # -- checkpoints --------------------------------------------------------------------------
