@@ -1,4 +1,4 @@
-"""The ``cpp-mujoco`` command line: ``tasks | rollout | train | eval | table | view | bench``."""
+"""The ``cpp-mujoco`` command line: ``tasks | rollout | train | fork | eval | table | view | bench``."""
 
 from __future__ import annotations
 
@@ -120,6 +120,14 @@ def _train(args) -> None:
     print(json.dumps(report), flush=True)
 
 
+def _fork(args) -> None:
+    from cpp_mujoco.training.fork import fork_run
+
+    found = fork_run(args.run, args.dest, checkpoint=args.checkpoint)
+    print(f"{args.dest}: {args.run} cut at {found.name}; train it with --logdir {args.dest} to go on from there, "
+          f"or evaluate it", flush=True)
+
+
 def _eval(args) -> None:
     from cpp_mujoco.evaluation.evaluate import eval_path, evaluate_run
 
@@ -186,6 +194,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--view", action="store_true", help="serve the live viewer page (env 0) during training")
     p.add_argument("--view-port", type=int, default=8080, help="port of the --view page (0: a free one)")
     p.set_defaults(fn=_train)
+
+    p = sub.add_parser("fork", help="copy a run cut at one of its checkpoints into a new run directory",
+                       description="Make DEST a run directory holding RUN as it was at one checkpoint (its "
+                       "config with the new logdir, its metrics up to that step, the checkpoint hard-linked "
+                       "or copied). Training with --logdir DEST resumes from there; RUN is left as it was.")
+    p.add_argument("run", help="the source run directory")
+    p.add_argument("dest", help="the new run directory (must not exist or be empty)")
+    p.add_argument("--checkpoint", default=None, help="one of RUN's checkpoint directories (default: latest)")
+    p.set_defaults(fn=_fork)
 
     p = sub.add_parser("eval", help="evaluate runs with the paper protocol; writes <run>/eval.json")
     p.add_argument("runs", nargs="+")
