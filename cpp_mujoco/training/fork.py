@@ -15,6 +15,7 @@ import shutil
 from pathlib import Path
 
 from cpp_mujoco.training import checkpoint as ckpt
+from cpp_mujoco.training.logging import truncate_jsonl
 
 
 def _link_or_copy(src: str, dst: str) -> None:
@@ -45,16 +46,9 @@ def fork_run(run: str | Path, dest: str | Path, checkpoint: str | Path | None = 
     config = json.loads((run / "config.json").read_text())
     config["logdir"] = str(dest)
     (dest / "config.json").write_text(json.dumps(config, indent=2))
-    metrics = run / "metrics.jsonl"
-    if metrics.exists():
-        with open(metrics) as src, open(dest / "metrics.jsonl", "w") as out:
-            for line in src:
-                try:
-                    row = json.loads(line)
-                except ValueError:          # a line cut short when the source was killed
-                    continue
-                if row.get("step", 0) <= step:
-                    out.write(line if line.endswith("\n") else line + "\n")
+    if (run / "metrics.jsonl").exists():
+        shutil.copy2(run / "metrics.jsonl", dest / "metrics.jsonl")
+        truncate_jsonl(dest / "metrics.jsonl", step)     # the cut a resume at that step makes
     root = dest / "checkpoints"
     root.mkdir()
     shutil.copytree(found, root / found.name, copy_function=_link_or_copy)

@@ -17,7 +17,8 @@ from typing import Any, Iterator
 import numpy as np
 
 
-def _truncate_jsonl(path: Path, step: int) -> None:
+def truncate_jsonl(path: Path, step: int) -> None:
+    """Drop the metrics.jsonl rows after env step ``step`` (and any half-written line), atomically."""
     if not path.exists():
         return
     kept = []
@@ -40,7 +41,7 @@ class Logger:
         self.logdir.mkdir(parents=True, exist_ok=True)
         self.jsonl_path = self.logdir / "metrics.jsonl"
         if resume_step is not None:
-            _truncate_jsonl(self.jsonl_path, resume_step)
+            truncate_jsonl(self.jsonl_path, resume_step)
         elif self.jsonl_path.exists():
             self.jsonl_path.unlink()  # a fresh run in this logdir
         self.jsonl = open(self.jsonl_path, "a")
