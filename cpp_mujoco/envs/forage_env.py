@@ -16,7 +16,7 @@ from cpp_mujoco.envs.cave import CaveScene
 from cpp_mujoco.envs.forager import ACTIONS
 from cpp_mujoco.envs.render import RenderContext, Renderer
 from cpp_mujoco.envs.scene import REACH, SUBSTEPS, Scene
-from cpp_mujoco.envs.spec import BLOCKS, ITEMS, SpawnRule, TaskSpec
+from cpp_mujoco.envs.spec import BLOCKS, ITEMS, SpawnRule, TaskSpec, spawn_rules
 from cpp_mujoco.envs.surface import SurfaceScene
 
 PHASES: tuple[str, ...] = ("explore", "approach", "complete")
@@ -60,15 +60,18 @@ class ForageEnv(gym.Env):
 
     ``spawn_distance=(min, max)`` replaces the task's spawn rule (metres from the forager to the
     nearest target at spawn): an easier or harder variant of the same task, for diagnostics
-    (docs/decisions.md "`spawn_distance`"). Left out, the task is the benchmark's.
+    (docs/decisions.md "`spawn_distance`"). A sequence of ranges, e.g. ``((2, 4.4), (2, 20))``, is a
+    mixture: each reset draws one of them uniformly from the env's generator. Left out, the task is
+    the benchmark's.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
 
     def __init__(self, spec: TaskSpec, width: int = 64, height: int = 64, render_mode: str | None = None,
-                 render_size: int = 256, spawn_distance: tuple[float, float] | None = None):
-        if spawn_distance is not None:
-            spec = dataclasses.replace(spec, spawn=SpawnRule.from_range(spawn_distance))
+                 render_size: int = 256,
+                 spawn_distance: tuple[float, float] | tuple[tuple[float, float], ...] | None = None):
+        self._spawn_rules: tuple[SpawnRule, ...] = (spec.spawn,) if spawn_distance is None else spawn_rules(spawn_distance)
+        spec = dataclasses.replace(spec, spawn=self._spawn_rules[0])
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
         if not (8 <= width <= 512 and 8 <= height <= 512):
@@ -104,6 +107,9 @@ class ForageEnv(gym.Env):
     # ---- gymnasium API --------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
+        if len(self._spawn_rules) > 1:  # a mixture: this episode's rule, drawn before the world
+            rule = self._spawn_rules[int(self.np_random.integers(len(self._spawn_rules)))]
+            self.task = self.scene.spec = dataclasses.replace(self.task, spawn=rule)
         self.scene.reset(self.np_random)
         if self.context is None:
             self.context = RenderContext(self.scene.model)

@@ -110,6 +110,15 @@ class SpawnRule:
         return cls(min_target_distance=lo, max_target_distance=hi)
 
 
+def spawn_rules(spawn_distance) -> tuple[SpawnRule, ...]:
+    """The validated rules of a ``spawn_distance`` override: one ``(min, max)`` range, or a sequence
+    of ranges, a mixture from which each episode draws one uniformly (docs/decisions.md
+    "`spawn_distance` mixtures")."""
+    nested = isinstance(spawn_distance, (list, tuple)) and len(spawn_distance) > 0 and all(
+        isinstance(r, (list, tuple)) for r in spawn_distance)
+    return tuple(SpawnRule.from_range(r) for r in (spawn_distance if nested else [spawn_distance]))
+
+
 @dataclass(frozen=True)
 class TaskSpec:
     id: str

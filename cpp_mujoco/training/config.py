@@ -26,7 +26,7 @@ import yaml
 
 from cpp_mujoco.affordance.score import INTRINSIC_REWARDS, INTRINSIC_SCALE, SIGMA_FRAC
 from cpp_mujoco.cognition.stack import CPP_AGENTS
-from cpp_mujoco.envs.spec import SpawnRule
+from cpp_mujoco.envs.spec import spawn_rules
 
 # The agents, in the paper's order; training/agents.py registers a builder for each.
 ALL_AGENTS = ("dreamerv3", "ls_imagine", "cpp", "cpp_no_pacc", "cpp_no_dmis", "cpp_no_umpr")
@@ -80,9 +80,11 @@ class TrainConfig:
     log_every: int | None = None          # env steps between metric writes
     video_every: int | None = None        # env steps between open-loop prediction PNGs (0: never)
     max_episode_steps: int | None = None  # override the task's time limit (tests, quick checks)
-    spawn_distance: list[float] | None = None  # cpp_mujoco tasks: [min, max] m from the nearest target
-                                          # at spawn, replacing the task's rule (an easier variant for
-                                          # diagnostics; docs/learning.md "Session 6"); default: the task's
+    spawn_distance: list[float] | list[list[float]] | None = None  # cpp_mujoco tasks: [min, max] m
+                                          # from the nearest target at spawn, replacing the task's rule
+                                          # (an easier variant for diagnostics; docs/learning.md "Session
+                                          # 6"), or a list of such ranges, one drawn per episode (a
+                                          # mixture, docs/decisions.md); default: the task's
     action_repeat: int | None = None      # dmc only (default 2)
     dmc_bins: int = 3                     # dmc only: bins per action dimension (see docs/decisions.md)
     device: str = "auto"                  # auto | cpu | cuda | cuda:N
@@ -307,8 +309,8 @@ def resolve(cfg: TrainConfig, agent_overrides: dict[str, Any] | None = None) -> 
     if cfg.spawn_distance is not None:
         if cfg.task.startswith("dmc/"):
             raise ValueError(f"spawn_distance changes where a forager spawns; dmc tasks have none ({cfg.task})")
-        rule = SpawnRule.from_range(cfg.spawn_distance)
-        cfg.spawn_distance = [rule.min_target_distance, rule.max_target_distance]
+        ranges = [[r.min_target_distance, r.max_target_distance] for r in spawn_rules(cfg.spawn_distance)]
+        cfg.spawn_distance = ranges[0] if len(ranges) == 1 else ranges
     if cfg.pacc not in PACC_MODES:
         raise ValueError(f"unknown pacc {cfg.pacc!r}; valid: {', '.join(PACC_MODES)}")
     if cfg.pacc != "paper" and cfg.agent not in CPP_AGENTS:

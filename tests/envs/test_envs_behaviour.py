@@ -106,8 +106,19 @@ def test_spawn_distance_replaces_the_tasks_spawn_rule(make):
         assert task.reset(seed=seed)[1]["target_distance"] >= 19.0
 
 
+def test_spawn_distance_mixture_draws_one_range_per_episode(make):
+    # Two ranges far apart: every episode starts in one of them, both occur, and a seed replays its draw.
+    env = make("cpp_mujoco/HarvestLog-v0", spawn_distance=((2.0, 4.4), (20.0, 45.0)))
+    near = [env.reset(seed=seed)[1]["target_distance"] <= 5.4 for seed in range(10)]
+    far = [env.reset(seed=seed)[1]["target_distance"] >= 19.0 for seed in range(10)]
+    assert 0 < sum(near) < 10 and [not n for n in near] == far
+    assert env.reset(seed=3)[1]["target_distance"] == env.reset(seed=3)[1]["target_distance"]
+
+
 @pytest.mark.parametrize("bad, message", [((7.0, 4.6), "0 <= min < max"), ((-1.0, 3.0), "0 <= min < max"),
-                                          ((5.0,), "two numbers"), ("near", "two numbers")])
+                                          ((5.0,), "two numbers"), ("near", "two numbers"),
+                                          (((2.0, 4.4), (9.0, 3.0)), "0 <= min < max"),
+                                          (((2.0, 4.4), (3.0,)), "two numbers")])
 def test_bad_spawn_distance_is_refused(bad, message):
     import gymnasium as gym
 

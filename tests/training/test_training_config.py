@@ -151,6 +151,15 @@ def test_spawn_distance_reaches_the_env_and_is_validated():
     # It changes the task, so a run with another spawn_distance is not resumed.
     assert config_diff(cfg.to_dict(), {**cfg.to_dict(), "spawn_distance": [4.6, 7.0]}) == [
         "spawn_distance (saved [5.0, 8.0], now [4.6, 7.0])"]
+    # A list of ranges is a mixture, passed to the env as it is; a list of one range is that range.
+    mix = resolve(TrainConfig(preset="debug", spawn_distance=[[2, 4.4], [2, 20]]))
+    assert mix.spawn_distance == [[2.0, 4.4], [2.0, 20.0]]
+    env = make_task_env(mix)
+    assert [r.max_target_distance for r in env.unwrapped._spawn_rules] == [4.4, 20.0]
+    env.close()
+    assert resolve(TrainConfig(preset="debug", spawn_distance=[[5, 8]])).spawn_distance == [5.0, 8.0]
+    with pytest.raises(ValueError, match="0 <= min < max"):
+        resolve(TrainConfig(preset="debug", spawn_distance=[[2, 4.4], [8, 5]]))
 
 
 def test_rewarded_fraction_reaches_the_replay_and_is_validated(tmp_path):
