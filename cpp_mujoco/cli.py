@@ -133,11 +133,11 @@ def _eval(args) -> None:
 
     for run in args.runs:
         report = evaluate_run(run, episodes=args.episodes, parallel=args.parallel, checkpoint=args.checkpoint,
-                              mode=args.mode, task_defaults=args.task_defaults)
+                              mode=args.mode, task_defaults=args.task_defaults, split=args.seeds)
         print(f"{run}: {report['task']} {report['agent']} seed {report['seed']} @ {report['env_steps']} steps "
               f"({args.mode}): success {report['success_rate']:.1f}%, steps to first success "
               f"{report['steps_to_success']:.1f}, return {report['return']:.2f} over {report['episodes']} episodes "
-              f"-> {eval_path(run, args.mode, args.task_defaults)}")
+              f"-> {eval_path(run, args.mode, args.task_defaults, args.seeds)}")
 
 
 def _table(args) -> None:
@@ -215,6 +215,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--task-defaults", action="store_true",
                    help="play the task's own spawn rule and episode limit, not the run's spawn_distance / "
                         "--max-episode-steps (a curriculum stage on a variant); writes eval-task[-sample].json")
+    p.add_argument("--seeds", choices=("test", "validation"), default="test",
+                   help="the protocol's held-out test seeds, or validation seeds apart from them, to choose "
+                        "a checkpoint by without playing the test seeds (writes eval[-task]-validation.json)")
     p.set_defaults(fn=_eval)
 
     p = sub.add_parser("table", help="Tables 2-4 (Markdown + CSV) and learning curves from evaluated runs")

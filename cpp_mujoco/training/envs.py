@@ -2,7 +2,8 @@
 
 Every training episode is generated from an explicit integer seed (so a run's worlds are a
 function of (run seed, env index, episode number) and a resumed run continues the schedule);
-evaluation uses the held-out seeds EVAL_SEED_BASE + k, which no training seed can equal.
+evaluation uses the held-out seeds EVAL_SEED_BASE + k, which no training seed can equal, and
+validation (choosing a checkpoint) its own held-out seeds VALIDATION_SEED_BASE + k.
 """
 
 from __future__ import annotations
@@ -13,7 +14,10 @@ import gymnasium as gym
 
 from cpp_mujoco.training.config import TrainConfig
 
-EVAL_SEED_BASE = 2 ** 31           # evaluation seeds: EVAL_SEED_BASE + k
+EVAL_SEED_BASE = 2 ** 31           # evaluation (test) seeds: EVAL_SEED_BASE + k
+VALIDATION_SEED_BASE = 2 ** 31 + 2 ** 30  # validation seeds, for choosing a checkpoint or a stage's length
+                                   # without playing the test seeds (k < 2**30 keeps the two apart)
+SEED_SPLITS = {"test": EVAL_SEED_BASE, "validation": VALIDATION_SEED_BASE}
 TRAIN_SEED_MOD = 2 ** 31           # training seeds are < TRAIN_SEED_MOD
 
 
@@ -21,8 +25,11 @@ def train_seed(run_seed: int, env_index: int, episode: int) -> int:
     return ((run_seed * 1024 + env_index) * 2 ** 20 + episode) % TRAIN_SEED_MOD
 
 
-def eval_seeds(episodes: int) -> list[int]:
-    return [EVAL_SEED_BASE + k for k in range(episodes)]
+def eval_seeds(episodes: int, split: str = "test") -> list[int]:
+    """The first `episodes` held-out seeds of `split`: "test" (the protocol's) or "validation"."""
+    if split not in SEED_SPLITS:
+        raise ValueError(f"unknown seed split {split!r}; valid: {', '.join(SEED_SPLITS)}")
+    return [SEED_SPLITS[split] + k for k in range(episodes)]
 
 
 class SeedSchedule(gym.Wrapper):
@@ -81,5 +88,5 @@ def space_of(cfg: TrainConfig) -> tuple[gym.spaces.Dict, gym.spaces.Discrete]:
     return spaces
 
 
-__all__ = ["EVAL_SEED_BASE", "train_seed", "eval_seeds", "SeedSchedule", "make_task_env", "max_steps",
+__all__ = ["EVAL_SEED_BASE", "VALIDATION_SEED_BASE", "SEED_SPLITS", "train_seed", "eval_seeds", "SeedSchedule", "make_task_env", "max_steps",
            "train_env_fns", "space_of"]

@@ -78,3 +78,22 @@ def test_eval_on_the_task_defaults_of_a_variant_run(run_copy, tmp_path):
         dreamer = next(line for line in result.stdout.splitlines() if line.startswith("| DreamerV3 |"))
         assert dreamer.split(" | ")[1] == f"{report['success_rate']:.2f}"
         assert ("Played on the task itself" in result.stdout) == bool(flags)
+
+
+def test_eval_on_validation_seeds_keeps_the_test_evaluation(run_copy):
+    """`--seeds validation` plays seeds apart from the protocol's test seeds, into its own file, so a
+    checkpoint can be chosen without playing the test seeds."""
+    from cpp_mujoco.evaluation.evaluate import eval_path
+    from cpp_mujoco.training.envs import EVAL_SEED_BASE, VALIDATION_SEED_BASE, eval_seeds
+
+    assert eval_path(run_copy, "mode", True, "validation").name == "eval-task-validation.json"
+    assert not set(eval_seeds(1000, "validation")) & set(eval_seeds(1000)) and VALIDATION_SEED_BASE > EVAL_SEED_BASE
+    protocol = (run_copy / "eval.json").read_text()
+    result = cli(["eval", str(run_copy), "--episodes", "2", "--parallel", "2", "--seeds", "validation"])
+    assert result.returncode == 0, result.stdout + result.stderr
+    ev = json.loads((run_copy / "eval-validation.json").read_text())
+    assert [r["seed"] for r in ev["per_episode"]] == [VALIDATION_SEED_BASE, VALIDATION_SEED_BASE + 1]
+    assert ev["protocol"]["split"] == "validation" and "eval-validation.json" in result.stdout
+    assert (run_copy / "eval.json").read_text() == protocol
+    result = cli(["eval", str(run_copy), "--episodes", "1", "--seeds", "train"])
+    assert result.returncode != 0 and "invalid choice" in result.stderr
