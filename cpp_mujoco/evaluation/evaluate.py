@@ -196,13 +196,17 @@ def evaluate_run(run: str | Path, episodes: int = 100, parallel: int = 8, checkp
 def write_report(out: Path, cfg, checkpoint, env_steps: int, episodes: int, mode: str, limit: int,
                  summary: dict[str, Any], per_episode: list[dict[str, Any]], seconds: float,
                  split: str = "test") -> dict[str, Any]:
-    """The eval JSON of a run (atomically written)."""
+    """The eval JSON of a run (atomically written). It records torch's thread count, which sets the
+    order of float reductions and so can change which action is the mode: a rerun reproduces a
+    report's episodes under the same count."""
+    import torch
+
     from cpp_mujoco.training.envs import eval_seeds
 
     report = {"run": str(cfg.logdir), "task": cfg.task, "agent": cfg.agent, "seed": cfg.seed,
               "preset": cfg.preset, "checkpoint": str(checkpoint), "env_steps": int(env_steps),
               "protocol": {"episodes": episodes, "mode": mode, "split": split,
-                           "seeds": f"{eval_seeds(1, split)[0]}+k (held out)",
+                           "seeds": f"{eval_seeds(1, split)[0]}+k (held out)", "torch_threads": torch.get_num_threads(),
                            "max_steps": limit, "spawn_distance": cfg.spawn_distance},
               **summary, "seconds": seconds, "per_episode": per_episode}
     tmp = out.with_suffix(".tmp")

@@ -94,6 +94,7 @@ def test_eval_on_validation_seeds_keeps_the_test_evaluation(run_copy):
     ev = json.loads((run_copy / "eval-validation.json").read_text())
     assert [r["seed"] for r in ev["per_episode"]] == [VALIDATION_SEED_BASE, VALIDATION_SEED_BASE + 1]
     assert ev["protocol"]["split"] == "validation" and "eval-validation.json" in result.stdout
+    assert ev["protocol"]["torch_threads"] >= 1  # what a rerun needs to reproduce the episodes
     assert (run_copy / "eval.json").read_text() == protocol
     result = cli(["eval", str(run_copy), "--episodes", "1", "--seeds", "train"])
     assert result.returncode != 0 and "invalid choice" in result.stderr
