@@ -1,18 +1,29 @@
-"""CPP cognition diagnostics on oracle rollouts (issue 6, "must show" 3 and 4).
+"""CPP cognition diagnostics on oracle rollouts.
 
     MUJOCO_GL=egl python benchmarks/cpp_diagnostics.py --episodes 6 --max-steps 300
+    MUJOCO_GL=egl python benchmarks/cpp_diagnostics.py --checkpoint RUN_DIR --episodes 6 --max-steps 300
 
-For HarvestLog-v0 and ShearSheep-v0, seeded episodes of the scripted oracle policy drive an
-*untrained* CPP agent (preset `debug` by default; it only supplies the embedding e_t and the prior's
-r̂_t and ô_t, so ε_o and r̂ are those of random weights) and one `CognitionBatch`
+Without ``--checkpoint``: for HarvestLog-v0 and ShearSheep-v0, seeded episodes of the scripted oracle
+policy drive an *untrained* CPP agent (preset `debug` by default; it only supplies the embedding e_t
+and the prior's r̂_t and ô_t, so ε_o and r̂ are those of random weights) and one `CognitionBatch`
 (`CognitionConfig.for_agent("cpp")`, num_envs=1, memory carried across episodes as in training),
 stepped as `CognitionObserver` does: policy(o_t) -> observe(e_t, r_t, s_t, r̂_t, ε_o, M_t) -> commit(a_t).
 Two conditions for M_t (and the agent's affordance channel): the simulator's oracle label and the
 shipped U-Net. The env's actions come from the oracle, not from the agent.
-
 Per step: PACC phase vs info["phase_gt"], Progress, memory size, τ, U_t, θ_t, jump flag.
 Also the per-step cost of observe+commit vs the agent's policy forward (1 env).
 Writes benchmarks/results/cpp_diagnostics/{report.md, report.json, *.png}.
+
+With ``--checkpoint RUN_DIR`` (a trained CPP run): the run's agent supplies e_t, r̂_t and ô_t, and the
+training loop's own `CognitionObserver` (U-Net maps, cognition stack, CPP's jump decision, jump labels
+written back into a stand-in replay) runs on oracle episodes of HarvestLog-v0, ShearSheep-v0 and
+HarvestSand-v0 under two rule sets on the same frames: ``before`` (UMPR on the raw score with the
+U / U_bar ratio at λ_U 0.05, jump labels without LS-Imagine's zoomed-score gate; the rules before
+docs/decisions.md "UMPR scaled to our signals" and "Jump labels: gate, expiry, zoomed heads") and
+``after`` (the run's own config). Reports θ_t's spread per phase_gt and per PACC phase and its
+relation to U_t, and the jump labels: count, Δ histogram, share of Δ = 1 and of labels that expire
+unreached at the 64-step cap (trained as Δ = 64 before, masked after).
+Writes benchmarks/results/cpp_diagnostics/trained.{md,json} and trained_*.png.
 """
 
 from __future__ import annotations
@@ -308,14 +319,241 @@ def write_md(rep: dict, path: Path) -> None:
     path.write_text("\n".join(L))
 
 
+# --------------------------------------------------------------------- a trained agent (--checkpoint)
+TRAINED_TASKS = ("HarvestLog-v0", "ShearSheep-v0", "HarvestSand-v0")
+# The two rule sets compared on the same frames: `before` restores the UMPR and jump-label rules
+# that preceded docs/decisions.md "UMPR scaled to our signals" and "Jump labels: gate, expiry,
+# zoomed heads" (expired labels are counted either way: before, they were trained as Δ = 64).
+RULES = {"before": {"cpp.regulator.score_range": None, "cpp.regulator.uncertainty_norm": "ratio",
+                    "cpp.regulator.lambda_u": 0.05, "ls_imagine.zoomed_std": None},
+         "after": {}}
+DELTA_BINS = ((1, 1), (2, 4), (5, 16), (17, 63))
+
+
+class LabelReplay:
+    """Stand-in for the replay: keeps the Δ the observer writes back for each reached jump label."""
+
+    def __init__(self):
+        self.delta: dict[int, float] = {}
+
+    def set(self, key: str, flat: int, value) -> None:
+        if key == "delta":
+            self.delta[int(flat)] = float(value)
+
+
+def _step(obs: dict, action: int, reward: float, first: bool, terminal: bool) -> dict[str, np.ndarray]:
+    """The training loop's step record for one env (cpp_mujoco/training/driver.py)."""
+    out = {k: np.asarray(v)[None] for k, v in obs.items()}
+    out.update(action=np.array([action], np.int64), reward=np.array([reward], np.float32),
+               is_first=np.array([first]), is_terminal=np.array([terminal]))
+    return out
+
+
+def observer_rollout(run_cfg, agent, task: str, rules: dict, episodes: int, max_steps: int, seed0: int) -> dict:
+    """Oracle episodes of `task` through the training loop's `CognitionObserver`, built from the run's
+    config with `rules` (dotted section overrides) applied, with the run's trained `agent` acting
+    (its actions are discarded: the oracle drives). Returns per-step records and the jump labels."""
+    from cpp_mujoco.training.agents import affordance_observer
+    from cpp_mujoco.training.cognition_observer import CognitionObserver
+    from cpp_mujoco.training.config import resolve
+
+    cfg = resolve(dataclasses.replace(run_cfg, task=task, spawn_distance=None, max_episode_steps=None), rules)
+    env = gym.make(f"cpp_mujoco/{task}")
+    observer = CognitionObserver(affordance_observer(cfg, env.observation_space, labels=True), 1, agent.embed_dim,
+                                 int(env.action_space.n), cfg.cognition_config())
+    keys = list(env.observation_space.spaces) + list(observer.policy_keys) + ["is_first"]
+    replay = LabelReplay()
+    rec = {k: [] for k in ("episode", "phase_gt", "phase", "theta", "uncertainty", "trend", "stagnation",
+                           "u_term", "decision", "jump")}
+    flat = 0
+    for ep in range(episodes):
+        seed = seed0 + ep
+        obs, info = env.reset(seed=seed)
+        pi = POLICIES["oracle"](env, seed=seed)
+        step, state = _step(obs, 0, 0.0, True, False), None
+        for t in range(max_steps + 1):
+            step.update(observer.on_step(step, info))
+            _, state, agent_info = agent.policy({k: step[k] for k in keys}, state, mode="sample")
+            observer.on_added(np.array([flat]), step, agent_info, replay)
+            reg, pc = observer.cog.regulator[0], observer.cog.phase[0]
+            rec["episode"].append(ep)
+            rec["phase_gt"].append(PHASES.index(info["phase_gt"]))
+            rec["phase"].append(pc.phase)
+            for k in ("theta", "uncertainty", "trend", "stagnation", "u_term"):
+                rec[k].append(float(getattr(reg, k)))
+            rec["decision"].append(float(step["cpp_jump"][0]))
+            rec["jump"].append(float(step["jump"][0]))
+            flat += 1
+            if t == max_steps or bool(step["is_terminal"][0]):
+                break
+            action = int(pi(obs, info))
+            obs, reward, term, trunc, info = env.step(action)
+            step = _step(obs, action, float(reward), False, bool(term))
+            if trunc:
+                break
+    pending = len(observer.aff.pipe.labelers[0].pending)   # jumps of the last episode still open
+    env.close()
+    labels = observer.metrics()
+    return {"rec": {k: np.asarray(v) for k, v in rec.items()}, "reached_delta": np.asarray(sorted(
+        replay.delta.values())), "labels": {"jumps": int(np.sum(rec["jump"])), "reached": int(labels["affordance/resolved"]),
+                                            "expired": int(labels["affordance/capped"]),
+                                            "open_at_episode_end": int(labels["affordance/unresolved"]) + pending}}
+
+
+def regulation_summary(r: dict) -> dict:
+    """θ_t per phase_gt and per PACC phase, its relation to U_t, and the jump-label statistics."""
+    rec = r["rec"]
+    th, u = rec["theta"], rec["uncertainty"]
+
+    def stats(x):
+        if not x.size:
+            return None
+        return {"n": int(x.size), "mean": float(x.mean()), "std": float(x.std()),
+                **{f"q{int(q * 100):02d}": float(np.quantile(x, q)) for q in (0.05, 0.5, 0.95)}}
+
+    base = np.array([0.5, 0.6, 0.7])[rec["phase"]]
+    lab = dict(r["labels"])
+    d = r["reached_delta"]
+    done = lab["reached"] + lab["expired"]
+    hist = {f"{lo}" if lo == hi else f"{lo}-{hi}": int(((d >= lo) & (d <= hi)).sum()) for lo, hi in DELTA_BINS}
+    hist["64 (expired)"] = lab["expired"]
+    corr = float(np.corrcoef(th, u)[0, 1]) if th.std() > 0 and u.std() > 0 else None
+    return {"steps": int(th.size), "theta": stats(th),
+            "theta_by_gt": [stats(th[rec["phase_gt"] == i]) for i in range(3)],
+            "theta_by_pacc": [stats(th[rec["phase"] == i]) for i in range(3)],
+            "theta_at_floor_frac": float(np.mean(np.isclose(th, base - 0.25, atol=1e-3))),
+            "theta_minus_base": stats(th - base), "uncertainty": stats(u), "corr_theta_U": corr,
+            "trend_frac": {str(v): float(np.mean(np.isclose(rec["trend"], v))) for v in (-0.1, 0.0, 0.1)},
+            "stagnation_saturated_frac": float(np.mean(np.isclose(rec["stagnation"], 0.15))),
+            "u_term": stats(rec["u_term"]), "decision_rate": float(rec["decision"].mean()),
+            "labels": {**lab, "delta_hist": hist,
+                       "delta1_frac": float((d == 1).sum() / max(done, 1)),
+                       "expired_frac": float(lab["expired"] / max(done, 1)),
+                       "delta_mean_reached": float(d.mean()) if d.size else None}}
+
+
+def regulation_plots(results: dict, out: Path) -> list[str]:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    files = []
+    fig, axes = plt.subplots(len(results), 2, figsize=(11, 3.0 * len(results)), squeeze=False)
+    bins = np.linspace(0.0, 1.0, 41)
+    for row, (task, by_rule) in zip(axes, results.items()):
+        for ax, (rule, r) in zip(row, by_rule.items()):
+            rec = r["rec"]
+            for i, name in enumerate(PHASES):
+                sel = rec["phase_gt"] == i
+                if sel.any():
+                    ax.hist(rec["theta"][sel], bins=bins, alpha=0.55, label=f"phase_gt {name} ({sel.sum()})")
+            ax.set_title(f"{task} / {rule}: θ_t by phase_gt", fontsize=9)
+            ax.legend(fontsize=7)
+    axes[-1][0].set_xlabel("θ_t"); axes[-1][1].set_xlabel("θ_t")
+    fig.tight_layout()
+    f = out / "trained_theta.png"
+    fig.savefig(f, dpi=90); plt.close(fig); files.append(f.name)
+    fig, axes = plt.subplots(1, len(results), figsize=(4.0 * len(results), 3.2), squeeze=False)
+    for ax, (task, by_rule) in zip(axes[0], results.items()):
+        names = list(regulation_summary(next(iter(by_rule.values())))["labels"]["delta_hist"])
+        x = np.arange(len(names))
+        for k, (rule, r) in enumerate(by_rule.items()):
+            hist = regulation_summary(r)["labels"]["delta_hist"]
+            ax.bar(x + (k - 0.5) * 0.4, [hist[n] for n in names], width=0.4, label=rule)
+        ax.set_xticks(x, names, fontsize=7)
+        ax.set_title(f"{task}: jump labels by Δ", fontsize=9)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    f = out / "trained_delta.png"
+    fig.savefig(f, dpi=90); plt.close(fig); files.append(f.name)
+    return files
+
+
+def write_regulation_md(rep: dict, path: Path) -> None:
+    S, a = rep["summary"], rep["args"]
+    f2 = lambda d: "-" if d is None else f"{d['mean']:.3f} ± {d['std']:.3f} ({d['q05']:.2f}/{d['q50']:.2f}/{d['q95']:.2f})"  # noqa: E731
+    L = ["# UMPR and jump labels on a trained CPP agent", "", "```", rep["command"], "```", "",
+         f"Agent: {rep['agent']}. Oracle episodes ({a['episodes']} per task, seeds {a['seed']}.., at most "
+         f"{a['max_steps']} steps) drive the training loop's own `CognitionObserver` (shipped U-Net maps, "
+         "cognition stack, CPP's Eq. 12 decision with θ_{t-1}, jump labels); the agent supplies e_t, r̂_t and ô_t. "
+         "Both rule sets see the same frames and the same agent:", "",
+         "- **before**: " + ", ".join(f"`{k}={v}`" for k, v in RULES["before"].items()) +
+         " (θ on the raw score with the U/Ū ratio; a CPP decision is a jump label with no zoomed-score gate). "
+         "Labels that expire at the 64-step cap were trained as Δ = 64.",
+         "- **after**: the run's config (UMPR on the affordance score rescaled by the net's range, standardised U at "
+         "λ_U = 0.1, LS-Imagine's 2σ gate; expired labels masked).", "",
+         f"Wall time {rep['wall_s']:.0f} s, torch 1 thread.", "",
+         "## θ_t", "", "mean ± std (q05/q50/q95)", "",
+         "| task | rules | all steps | phase_gt explore | phase_gt approach | phase_gt complete | at floor θ_base − 0.25 | corr(θ, U) | T = −0.1 / 0 / +0.1 | S saturated | U |",
+         "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for t, by in S.items():
+        for rule, d in by.items():
+            tf = d["trend_frac"]
+            c = "-" if d["corr_theta_U"] is None else f"{d['corr_theta_U']:+.2f}"
+            L.append(f"| {t} | {rule} | {f2(d['theta'])} | " + " | ".join(f2(x) for x in d["theta_by_gt"]) +
+                     f" | {d['theta_at_floor_frac']:.2f} | {c} | {tf['-0.1']:.2f} / {tf['0.0']:.2f} / {tf['0.1']:.2f} | "
+                     f"{d['stagnation_saturated_frac']:.2f} | {f2(d['uncertainty'])} |")
+    L += ["", "θ_t by the PACC phase the agent was in (explore / approach / complete):", "",
+          "| task | rules | explore | approach | complete |", "|---|---|---|---|---|"]
+    for t, by in S.items():
+        for rule, d in by.items():
+            L.append(f"| {t} | {rule} | " + " | ".join(f2(x) for x in d["theta_by_pacc"]) + " |")
+    L += ["", "## Jump labels", "",
+          "| task | rules | decisions (share of steps) | labels | reached | expired at 64 | open at episode end | Δ = 1 (of closed) | expired (of closed) | Δ histogram (reached; expired) |",
+          "|---|---|---|---|---|---|---|---|---|---|"]
+    for t, by in S.items():
+        for rule, d in by.items():
+            lab = d["labels"]
+            hist = ", ".join(f"{k}: {v}" for k, v in lab["delta_hist"].items())
+            L.append(f"| {t} | {rule} | {d['decision_rate']:.3f} | {lab['jumps']} | {lab['reached']} | {lab['expired']} | "
+                     f"{lab['open_at_episode_end']} | {lab['delta1_frac']:.2f} | {lab['expired_frac']:.2f} | {hist} |")
+    L += ["", "Plots: " + ", ".join(f"`{f}`" for f in rep["plots"]) + ".", ""]
+    path.write_text("\n".join(L))
+
+
+def main_trained(args) -> None:
+    from cpp_mujoco.evaluation.evaluate import load_run_agent
+
+    t0 = time.time()
+    run_cfg, built, ck, manifest = load_run_agent(args.checkpoint)
+    if run_cfg.agent not in ("cpp", "cpp_no_pacc", "cpp_no_dmis", "cpp_no_umpr"):
+        raise SystemExit(f"{args.checkpoint} is a {run_cfg.agent} run; the cognition stack needs a CPP agent")
+    results, summary = {}, {}
+    for task in args.tasks:
+        results[task], summary[task] = {}, {}
+        for rule, overrides in RULES.items():
+            torch.manual_seed(0)
+            r = observer_rollout(run_cfg, built.agent, task, overrides, args.episodes, args.max_steps, args.seed)
+            results[task][rule], summary[task][rule] = r, regulation_summary(r)
+            print(task, rule, json.dumps({"theta": summary[task][rule]["theta"], "labels": summary[task][rule]["labels"]}),
+                  f"{time.time() - t0:.0f}s", flush=True)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    files = regulation_plots(results, out)
+    report = {"command": command_line(sys.argv[1:]), "args": vars(args),
+              "agent": f"{run_cfg.agent} from {ck} (trained {manifest['step']} env steps on {run_cfg.task}, "
+                       f"preset {run_cfg.preset})",
+              "rules": RULES, "summary": summary, "plots": files, "wall_s": time.time() - t0}
+    (out / "trained.json").write_text(json.dumps(report, indent=1))
+    write_regulation_md(report, out / "trained.md")
+
+
+def command_line(argv: list[str]) -> str:
+    return "MUJOCO_GL=egl python " + " ".join(["benchmarks/cpp_diagnostics.py"] + argv)
+
+
 def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--episodes", type=int, default=6)
     p.add_argument("--max-steps", type=int, default=300)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--preset", default="debug")
+    p.add_argument("--checkpoint", help="a trained CPP run (or checkpoint): compare UMPR and jump labels, before/after")
+    p.add_argument("--tasks", nargs="+", default=list(TRAINED_TASKS), help="with --checkpoint: the tasks")
+    p.add_argument("--out", default=str(OUT), help="with --checkpoint: where trained.{md,json} go")
     args = p.parse_args()
     torch.set_num_threads(1)
+    if args.checkpoint:
+        return main_trained(args)
     OUT.mkdir(parents=True, exist_ok=True)
     predictor = AffordancePredictor.load()
     results, summary = {}, {}
@@ -347,8 +585,7 @@ def main() -> None:
             "cog_isolated_us_mean": float(cog_only.mean() * 1e6), "embed_dim": int(agent.embed_dim),
             "final_memory_sizes_in_rollouts": [summary[t][c]["memory_size_final"] for t in TASKS for c in CONDITIONS]}
     files = plots(results, OUT)
-    cmd = "MUJOCO_GL=egl python " + " ".join(["benchmarks/cpp_diagnostics.py"] + sys.argv[1:])
-    report = {"command": cmd, "args": vars(args), "agent": f"cpp, preset {args.preset}, untrained (random weights)",
+    report = {"command": command_line(sys.argv[1:]), "args": vars(args), "agent": f"cpp, preset {args.preset}, untrained (random weights)",
               "cognition_config": "CognitionConfig.for_agent('cpp')", "summary": summary, "cost": cost,
               "plots": files, "wall_s": time.time() - t0}
     (OUT / "report.json").write_text(json.dumps(report, indent=1))

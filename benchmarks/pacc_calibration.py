@@ -8,7 +8,7 @@ Oracle episodes on HarvestLog-v0 (seeds 0..) drive the cognition stack exactly a
 run's latest checkpoint; its run memory is not used: each condition starts an empty episodic
 memory and carries it across its episodes). M_t is the shipped U-Net of the label style. Two
 cognition configs, the same frames: `paper` (`CognitionConfig.for_agent("cpp")`) and `calibrated`
-(`training.agents.cognition_config` with `pacc=calibrated`: s_t rescaled by the net's
+(`training.config.default_cognition` with `pacc=calibrated`: s_t rescaled by the net's
 `SCORE_RANGE`, the reward-weighted memory term). Reports PACC agreement with `info["phase_gt"]`,
 the confusion matrices, and the Eq. 15 split per phase_gt.
 
@@ -30,7 +30,7 @@ import cpp_mujoco  # noqa: F401  (registers the tasks)
 from cpp_mujoco.affordance.labels import label_style
 from cpp_mujoco.affordance.predictor import AffordancePredictor
 from cpp_mujoco.evaluation.evaluate import load_run_agent
-from cpp_mujoco.training.agents import cognition_config
+from cpp_mujoco.training.config import default_cognition
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from cpp_diagnostics import PHASES, confusion_table, rollout, summarise  # noqa: E402
@@ -81,7 +81,7 @@ def main(argv: list[str] | None = None) -> None:
     summary = {}
     for pacc in ("paper", "calibrated"):
         cfg = dataclasses.replace(run_cfg, pacc=pacc, affordance_labels=args.affordance_labels)
-        cog_cfg = cognition_config(cfg)
+        cog_cfg = default_cognition(cfg)
         r = rollout(TASK, "unet_map", args.episodes, args.max_steps, args.seed, built.agent, predictor,
                     cog_cfg, style)
         summary[pacc] = summarise(r, cog_cfg.score_range)

@@ -47,7 +47,7 @@ class AffordancePipeline:
     def __init__(self, predictor, task, num_envs: int = 1, gamma: float = 0.997, max_steps: int = 64,
                  centre_frac: float = 0.5, zoom_kwargs: dict | None = None,
                  intrinsic_scale: float = INTRINSIC_SCALE, intrinsic_reward: str = "gated",
-                 intrinsic_sigma: float = SIGMA_FRAC):
+                 intrinsic_sigma: float = SIGMA_FRAC, zoomed_std: float | None = 2.0):
         self.predictor = predictor
         self.task = task
         self.num_envs = num_envs
@@ -57,7 +57,8 @@ class AffordancePipeline:
         # The intrinsic reward's own centre weighting; the score that zoom, jumps and PACC read keeps
         # DESIGN's sigma (docs/decisions.md "`intrinsic_sigma`").
         self.intrinsic_sigma = intrinsic_sigma
-        self.labelers = [JumpLabeler(gamma=gamma, max_steps=max_steps) for _ in range(num_envs)]
+        self.labelers = [JumpLabeler(gamma=gamma, max_steps=max_steps, zoomed_std=zoomed_std)
+                         for _ in range(num_envs)]
 
     def reset_envs(self, rgb: np.ndarray, which=None, envs=None) -> PipelineStep:
         """Call with the reset frames; resets the intrinsic-reward best of ``which`` (default all)."""

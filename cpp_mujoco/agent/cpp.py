@@ -7,15 +7,18 @@
     marked `conditioned` (reward and intrinsic reward here).
   * Eq. 14, memory- and phase-aware actor and critic: `ac_cond = [φ_t, c_t]`
     (`BehaviorConfig.cond_dim = 3 + context_dim`), with c_t the DMIS context vector of
-    `cpp_mujoco.cognition` (`context_dim(D, A) = 2D + A + 5`, D = the encoder's embedding size).
+    `cpp_mujoco.cognition`: a pooled read of the retrieved and working memories of fixed size
+    `context_dim(A) = 2A + 8` (32 for 12 actions, at every preset; docs/cognition.md).
     The core holds ac_cond fixed along each imagined trajectory.
   * Eq. 2's η(φ): w_explore(φ)/0.5 multiplies the actor's entropy coefficient, per imagination
     start, from the batch key "entropy_scale" (B, T) -> `Trajectory.entropy_scale` (N,).
-  * The jump threshold of Eq. 12 (θ_t, UMPR Eqs. 23-28) can come per start through the batch key
-    "jump_threshold" (B, T) (the parent's hook), which the cognition observer stores as "theta".
+  * Eq. 12 in imagination: the jump threshold of each imagination start is UMPR's θ_t
+    (Eqs. 23-28) at that step, from the batch key `THETA_KEY` (B, T), which the cognition
+    observer stores. A batch without it is refused: a silent fallback to LS-Imagine's constant
+    would make `cpp` and `cpp_no_umpr` imagine alike.
 
-The context size depends on the encoder's embedding size, known only once the world model is
-built, so `build_networks` derives the behaviour's cond_dim and replaces `self.config`.
+`embed_dim` (the size of the cognition features, the encoder's embedding) is known once the
+world model is built.
 `policy` defaults to `predict=True`: the cognition observer needs the prior's ô_t and r̂_t.
 """
 
@@ -41,15 +44,19 @@ Tensor = torch.Tensor
 PHASE_DIM = 3  # explore / approach / complete (Eq. 16)
 CONDITIONED_HEADS = ("reward", "intrinsic")
 CPP_AGENTS = ("cpp", "cpp_no_pacc", "cpp_no_dmis", "cpp_no_umpr")
+THETA_KEY = "theta"  # replay / batch key of θ_t, written by the cognition observer
 
 
-def cpp_core_config(config: AgentConfig) -> AgentConfig:
-    """Eq. 11: wm_cond = φ (3 dims) into the prior and decoder; reward heads conditioned."""
+def cpp_core_config(config: AgentConfig, num_actions: int) -> AgentConfig:
+    """Eq. 11: wm_cond = φ (3 dims) into the prior and decoder; reward heads conditioned.
+    Eq. 14: ac_cond = [φ, c] (3 + context_dim(A) dims) into the actor and critic."""
     wm = config.world_model
     heads = tuple(dataclasses.replace(h, conditioned=True) if h.name in CONDITIONED_HEADS else h
                   for h in wm.heads)
     rssm = dataclasses.replace(wm.rssm, cond_dim=PHASE_DIM)
-    return dataclasses.replace(config, world_model=dataclasses.replace(wm, heads=heads, rssm=rssm))
+    behavior = dataclasses.replace(config.behavior, cond_dim=PHASE_DIM + context_dim(num_actions))
+    return dataclasses.replace(config, world_model=dataclasses.replace(wm, heads=heads, rssm=rssm),
+                               behavior=behavior)
 
 
 class CPPAgent(LSImagineAgent):
@@ -65,26 +72,30 @@ class CPPAgent(LSImagineAgent):
         if variant.ls.affordance_channel:
             obs_space = with_affordance(obs_space)
         self.jump_fn = decide_jump
-        self.context_dim = 0
-        config = cpp_core_config(with_ls_heads(variant.core, variant.ls, long_term=True))
+        self.context_dim = context_dim(int(act_space.n))
+        config = cpp_core_config(with_ls_heads(variant.core, variant.ls, long_term=True), int(act_space.n))
         Agent.__init__(self, obs_space, act_space, config)
 
     def build_networks(self, obs_space: gym.spaces.Dict, act_space: gym.spaces.Discrete, config: AgentConfig
                        ) -> tuple[WorldModel, ActorCritic]:
         n = int(act_space.n)
         wm = LongTermWorldModel(obs_space, n, config.world_model, self.variant.ls)
-        # Eq. 14: the actor and critic see [h, z, φ, c]; c's size follows the embedding size D.
+        # The cognition features f(o) are the encoder's embeddings (docs/cognition.md item 18).
         self.embed_dim = int(wm.encoder.out_dim)
-        self.context_dim = context_dim(self.embed_dim, n)
-        behavior_cfg = dataclasses.replace(config.behavior, cond_dim=PHASE_DIM + self.context_dim)
-        self.config = dataclasses.replace(config, behavior=behavior_cfg)
-        behavior = LSActorCritic(wm.feat_dim, n, behavior_cfg, config.world_model.bins,
+        behavior = LSActorCritic(wm.feat_dim, n, config.behavior, config.world_model.bins,
                                  return_end=self.variant.ls.return_end)
         return wm, behavior
 
     def policy(self, obs: dict[str, Any], state=None, mode="sample", predict: bool = True):
         # The cognition observer reads info["prior_recon"] / info["prior_reward"] (ε_o, r̂ of Eq. 19).
         return super().policy(obs, state, mode=mode, predict=predict)
+
+    def jump_threshold(self, data: dict[str, Tensor], n: int) -> Tensor:
+        """Eq. 12: θ_t of each of the `n` imagination starts (N,)."""
+        if THETA_KEY not in data:
+            raise KeyError(f"CPP imagination needs the batch key {THETA_KEY!r} (θ_t of UMPR, Eqs. 23-28); "
+                           f"got keys {sorted(data)}")
+        return data[THETA_KEY].reshape(n).float()
 
     @torch.no_grad()
     def _imagine_for_training(self, post, data: dict[str, Tensor]) -> LSTrajectory:

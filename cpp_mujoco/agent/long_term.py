@@ -35,13 +35,18 @@ NaN placeholders are fine) and their terms are multiplied by 0. The global "loss
 also masks every long-term term.
 
   L = L_core + long_kl_scale * KL-balance(q(z'|h', e') || p(z'|s_t, jump)) + zoom_recon_scale * recon(o'_t)
+             + zoom_heads_scale * sum_heads -ln p(y'_t | f'_t)
+
+where the last term trains the single-state heads on the zoomed posterior f'_t as LS-Imagine does:
+reward, continue and intrinsic towards the step's own targets, and the jump head towards 0 (a state
+a jump lands in is not itself a jump start, so imagination learns not to chain jumps).
 """
 
 from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import Literal
+from typing import Callable, Literal
 
 import gymnasium as gym
 import numpy as np
@@ -69,8 +74,17 @@ class LSImagineConfig:
     intrinsic_head: bool = True
     # Mixed imagination: jump where P_jump * (1 - P_end) > jump_threshold.
     jump_threshold: float = 0.5
-    # Predicted Δ is clamped to [1, delta_max] in imagination (the label cap of the data collection).
+    # Predicted Δ is clamped to [1, delta_max] in imagination; a jump label whose target is not
+    # reached within delta_max steps expires and is masked (training/jump_labels.py).
     delta_max: float = 64.0
+    # A zoom becomes a jump label only if the zoomed score beats the frame's by zoomed_std running
+    # standard deviations of the score (LS-Imagine's gate; CPP's Eq. 12 decision passes it too).
+    # None: no gate (a centred zoom, or CPP's decision alone, is a jump).
+    zoomed_std: float | None = 2.0
+    # Weight of the heads' losses on the zoomed posterior s'_t (LS-Imagine's long_term_branch_weight):
+    # reward, continue and intrinsic with the step's own targets, jump with target 0, so nothing
+    # learns to chain a second jump from a state a jump lands in. 0 turns them off.
+    zoom_heads_scale: float = 1.0
     # Scales of the long-term losses.
     long_kl_scale: float = 1.0
     zoom_recon_scale: float = 1.0
@@ -237,6 +251,22 @@ class LongTermWorldModel(WorldModel):
                 out[name] = self.head_input(name, feat, cond)
         return out
 
+    def _zoom_heads_loss(self, post_long: Latent, data: dict[str, Tensor], rows: Tensor, cond: Tensor | None,
+                         mean: Callable[[Tensor], Tensor], metrics: dict[str, Tensor]) -> Tensor:
+        """The single-state heads on the zoomed posterior s'_t (LS-Imagine's long-term branch):
+        each with its step's own target, except the jump head, whose target is 0 there. Returns
+        sum_heads scale * loss; the [f_t, f'_t] heads (Δ, G) are trained in the main loss."""
+        feat = post_long.feat()
+        total = feat.new_zeros(())
+        for name, h in self.head_cfgs.items():
+            if h.input_features != 1:
+                continue
+            target = torch.zeros_like(feat[:, 0]) if name == "jump" else data[h.target].reshape(-1)[rows]
+            nll = -self.head_dist(name, self.head_input(name, feat, cond)).log_prob(target)
+            metrics[f"loss/zoom_{name}"] = mean(nll)
+            total = total + h.scale * metrics[f"loss/zoom_{name}"]
+        return total
+
     def _masks(self, data: dict[str, Tensor]) -> dict[str, Tensor]:
         """Label masks (defaults documented in the module docstring), float (B, T)."""
         ones = torch.ones_like(data["reward"], dtype=torch.float32)
@@ -281,5 +311,7 @@ class LongTermWorldModel(WorldModel):
         metrics["long/fraction"] = mask.mean()
         total = total + self.ls.long_kl_scale * metrics["loss/long_kl"] \
             + self.ls.zoom_recon_scale * metrics["loss/zoom_recon"]
+        if self.ls.zoom_heads_scale:
+            total = total + self.ls.zoom_heads_scale * self._zoom_heads_loss(post_long, data, rows, cond, mean, metrics)
         metrics["loss/world_model"] = total
         return total, post, metrics

@@ -14,8 +14,8 @@ VariantConfig. For ls_imagine, `agent.obs_space` includes the "affordance" key
 (`long_term.with_affordance`) when `ls.affordance_channel`.
 
 Hooks for CPP (layered on by subclassing LSImagineAgent): `jump_fn(p_jump, p_end, threshold)`
-(default `decide_jump`), `jump_threshold(data)` (default: the batch key "jump_threshold" (B, T)
-per start when present, else `ls.jump_threshold`), `behavior.return_fn` (default
+(default `decide_jump`), `jump_threshold(data, n)` (default: `ls.jump_threshold` for every start;
+CPP reads θ_t per start from the batch), `behavior.return_fn` (default
 `delta_lambda_return`), and the core's `wm_cond` / `ac_cond` batch and policy keys, which flow
 through the subclassed world model and behaviour unchanged.
 """
@@ -109,9 +109,7 @@ class LSImagineAgent(DreamerV3Agent):
 
     # -- hooks --------------------------------------------------------------------------------
     def jump_threshold(self, data: dict[str, Tensor], n: int) -> Tensor | float:
-        """Per-start jump threshold (N,) or a float: the batch key "jump_threshold" if present."""
-        if "jump_threshold" in data:
-            return data["jump_threshold"].reshape(n).float()
+        """The jump threshold of the `n` imagination starts: LS-Imagine's constant."""
         return self.variant.ls.jump_threshold
 
     # -- imagination --------------------------------------------------------------------------

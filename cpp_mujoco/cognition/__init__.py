@@ -3,6 +3,7 @@
 * ``features``  - f(o): running-mean centring + L2 normalisation of encoder embeddings.
 * ``phase``     - PACC, Eqs. 1-3 and 15-18.
 * ``memory``    - DMIS, Eqs. 4-7 and 19-22, and the memory context vector c of Eq. 14.
+* ``reward``    - r^c, the reward signal of Eqs. 15, 17, 23 and 26-28.
 * ``regulator`` - UMPR, Eqs. 8-10 and 23-28, and the jump flag of Eq. 12.
 * ``stack``     - :class:`CognitionBatch`, the three together for N envs, and :class:`CognitionConfig`.
 
@@ -14,7 +15,8 @@ from .memory import (DualMemory, EpisodicMemory, MemoryConfig, WorkingMemory, co
                      observation_rmse, retrieval_scores, surprise, working_memory_attention)
 from .phase import APPROACH, COMPLETE, EXPLORE, PHASES, PhaseConfig, PhaseController, phase_index
 from .regulator import Regulator, RegulatorConfig, jump_flag, peak_near_center
-from .stack import CPP_AGENTS, CognitionBatch, CognitionConfig, CognitionOutput, cognitive_reward
+from .reward import cognitive_reward
+from .stack import CPP_AGENTS, CognitionBatch, CognitionConfig, CognitionOutput
 
 __all__ = [
     "CognitionConfig", "CognitionBatch", "CognitionOutput", "CPP_AGENTS", "cognitive_reward",

@@ -17,14 +17,18 @@ Per env step, with f = f(o_t) (unit-norm feature, see ``features.py``)::
     ...  the policy picks a_t ...
     mem.write(f, a_t, r_t, s_t, phi_t)   # working memory push + Eq. 7 episodic write
 
-Context vector layout (D = feature dim, A = action dim), size ``context_dim(D, A) = 2 D + A + 5``::
+Context vector layout (A = action dim), size ``context_dim(A) = 2 A + 8`` whatever the feature
+dim (docs/cognition.md "Context vector c")::
 
-    [0, D)            mean f(e.o) of the retrieved memories R_t (Eq. 22)
-    [D]               mean e.r of R_t
-    [D+1, D+4)        phase mix of R_t: fraction of retrieved memories in explore / approach / complete
-    [D+4, 2D+4)       working-memory read-out sum_k alpha_k f(o_{t-k})          (Eq. 6 weights)
-    [2D+4, 2D+4+A)    working-memory read-out sum_k alpha_k a_{t-k}
-    [2D+4+A]          working-memory read-out sum_k alpha_k r_{t-k}
+    [0]               mean e.r of the retrieved memories R_t (Eq. 22)
+    [1, 4)            phase mix of R_t: fraction of retrieved memories in explore / approach / complete
+    [4]               mean cos(f(o_t), f(e.o)) over R_t: how familiar the situation is
+    [5, 5+A)          action mix of R_t: what was done in the similar situations
+    [5+A]             |R_t| / K_r: how full the retrieval was
+    [6+A, 6+2A)       working-memory read-out sum_k alpha_k a_{t-k}          (Eq. 6 weights)
+    [6+2A]            working-memory read-out sum_k alpha_k r_{t-k}
+    [7+2A]            working-memory read-out sum_k alpha_k cos(f(o_t), f(o_{t-k})): how much o_t
+                      repeats the recent steps
 
 Every block is 0 when its memory is empty.
 """
@@ -120,20 +124,23 @@ def retrieval_scores(cos: np.ndarray, mem_phases: np.ndarray, phase: int, gamma:
     return gamma * np.asarray(cos, dtype=np.float64) + (1.0 - gamma) * (np.asarray(mem_phases) == phase)
 
 
-def context_dim(feature_dim: int, action_dim: int) -> int:
-    return 2 * feature_dim + action_dim + 5
+def context_dim(action_dim: int) -> int:
+    """Size of the context vector c: 2 A + 8, independent of the feature dim."""
+    return 2 * action_dim + 8
 
 
-def context_layout(feature_dim: int, action_dim: int) -> dict:
+def context_layout(action_dim: int) -> dict:
     """Slices of the context vector, by name (see the module docstring)."""
-    D, A = feature_dim, action_dim
+    A = action_dim
     return {
-        "retrieved_feature": slice(0, D),
-        "retrieved_reward": slice(D, D + 1),
-        "retrieved_phase_mix": slice(D + 1, D + 4),
-        "wm_feature": slice(D + 4, 2 * D + 4),
-        "wm_action": slice(2 * D + 4, 2 * D + 4 + A),
-        "wm_reward": slice(2 * D + 4 + A, 2 * D + 5 + A),
+        "retrieved_reward": slice(0, 1),
+        "retrieved_phase_mix": slice(1, 4),
+        "retrieved_similarity": slice(4, 5),
+        "retrieved_action_mix": slice(5, 5 + A),
+        "retrieved_fill": slice(5 + A, 6 + A),
+        "wm_action": slice(6 + A, 6 + 2 * A),
+        "wm_reward": slice(6 + 2 * A, 7 + 2 * A),
+        "wm_similarity": slice(7 + 2 * A, 8 + 2 * A),
     }
 
 
@@ -191,23 +198,21 @@ class WorkingMemory:
         self.size = min(self.size + 1, self.capacity)
 
     def attention(self, feature: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(slot indices, alpha) over the filled slots, Eq. 6."""
-        idx = np.arange(self.size)  # slot order does not matter for a softmax read-out
+        """(cosines, alpha) over the filled slots, Eq. 6 (slot order does not matter for a softmax)."""
         if self.size == 0:
-            return idx, np.zeros(0)
+            return np.zeros(0), np.zeros(0)
         cos = _cos_rows(feature, self.features[:self.size])
-        return idx, working_memory_attention(cos, self.temperature)
+        return cos, working_memory_attention(cos, self.temperature)
 
     def read(self, feature: np.ndarray) -> np.ndarray:
-        """Attention read-out [sum alpha f, sum alpha a, sum alpha r], size D + A + 1 (zeros if empty)."""
-        out = np.zeros(self.feature_dim + self.action_dim + 1, dtype=np.float32)
-        idx, alpha = self.attention(feature)
-        if idx.size:
-            D, A = self.feature_dim, self.action_dim
-            n = idx.size
-            out[:D] = alpha @ self.features[:n]
-            out[D:D + A] = alpha @ self.actions[:n]
-            out[D + A] = alpha @ self.rewards[:n]
+        """Attention read-out [sum alpha a, sum alpha r, sum alpha cos], size A + 2 (zeros if empty)."""
+        out = np.zeros(self.action_dim + 2, dtype=np.float32)
+        cos, alpha = self.attention(feature)
+        if alpha.size:
+            A, n = self.action_dim, alpha.size
+            out[:A] = alpha @ self.actions[:n]
+            out[A] = alpha @ self.rewards[:n]
+            out[A + 1] = alpha @ cos
         return out
 
     def state_dict(self) -> dict:
@@ -372,7 +377,7 @@ class DualMemory:
 
     @property
     def context_dim(self) -> int:
-        return context_dim(self.feature_dim, self.action_dim)
+        return context_dim(self.action_dim)
 
     def reset(self) -> None:
         """Start of an episode: clear the working memory; the episodic memory is kept."""
@@ -418,18 +423,22 @@ class DualMemory:
 
     def context(self, feature: np.ndarray, phase, cos=None) -> np.ndarray:
         """The memory context c_t (layout in the module docstring); zeros when DMIS is disabled."""
-        D, A = self.feature_dim, self.action_dim
+        A = self.action_dim
         out = np.zeros(self.context_dim, dtype=np.float32)
         if not self.cfg.enabled:
             return out
-        sel, scores = self.retrieve(feature, phase, cos)
+        idx, c = cos if cos is not None else self.cosines(feature)
+        sel, scores = self.retrieve(feature, phase, (idx, c))
         self.last_retrieved, self.last_scores = sel, scores
         em = self.episodic
         if sel.size:
-            out[:D] = em.features[sel].mean(axis=0)
-            out[D] = em.rewards[sel].mean()
-            out[D + 1:D + 4] = np.bincount(em.phases[sel], minlength=3)[:3] / sel.size
-        out[D + 4:] = self.working.read(feature)
+            picked = np.searchsorted(idx, sel)   # idx is sorted: the cosines of the retrieved slots
+            out[0] = em.rewards[sel].mean()
+            out[1:4] = np.bincount(em.phases[sel], minlength=3)[:3] / sel.size
+            out[4] = c[picked].mean()
+            out[5:5 + A] = em.actions[sel].mean(axis=0)
+            out[5 + A] = sel.size / self.cfg.retrieve_k
+        out[6 + A:] = self.working.read(feature)
         return out
 
     # ------------------------------------------------------------ write

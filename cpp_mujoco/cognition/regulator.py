@@ -6,22 +6,36 @@ One :class:`Regulator` per env.  Per env step::
     theta = reg.update(cognitive_reward, obs_error, reward_error, theta_base)  # Eqs. 23-28
     j = reg.jump(affordance_map)                                               # Eq. 12
 
-``cognitive_reward`` is r^c_t (DESIGN 4.3), ``obs_error`` epsilon_o (RMSE on [0, 1] pixels),
-``reward_error`` |r_t - r_hat_t|, ``theta_base`` the PACC base threshold theta_base(phi_t).
+``cognitive_reward`` is the regulator's r^c_t (docs/cognition.md: the affordance score rescaled to
+[0, 1] by the net's range, so Eqs. 26-28's 0.05 / 0.2 thresholds see a signal),
+``obs_error`` epsilon_o (RMSE on [0, 1] pixels), ``reward_error`` |r_t - r_hat_t|,
+``theta_base`` the PACC base threshold theta_base(phi_t).
+
+    theta_t = theta_base(phi_t) + T_t - S_t - lambda_U * clip((U_t - U_bar) / sd(U), -1, 1)
+
+The last term is Eq. 12's dependence of theta on U_t, which Eq. 25 leaves out: U_t standardised by
+its running mean and standard deviation, because its raw spread on our world models is a few
+percent of its mean (docs/decisions.md "UMPR scaled to our signals").
 Call ``reset()`` at the start of every episode (reward window and stagnation counter; the running
-mean U_bar is kept for the run).
+statistics of U are kept for the run).
 """
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
 
 from .phase import window_mean
+from .reward import check_score_range
 
 __all__ = ["RegulatorConfig", "Regulator", "jump_flag", "peak_near_center"]
+
+
+UNCERTAINTY_NORMS = ("zscore", "ratio")
 
 
 @dataclass
@@ -46,16 +60,29 @@ class RegulatorConfig:
     stagnation_max: float = 0.15
     stagnation_reward: float = 0.05
     """Eq. 28: c_t resets to 0 when r_t > stagnation_reward."""
-    lambda_u: float = 0.05
-    """Weight of the uncertainty term -lambda_U clip(U/U_bar - 1, -1, 1); 0 = the literal Eq. 25."""
+    lambda_u: float = 0.1
+    """Weight of the uncertainty term -lambda_U clip((U - U_bar) / sd(U), -1, 1); 0 = the literal
+    Eq. 25. 0.1 gives U the same reach as Eq. 26's trend adjustment."""
     u_bar_decay: float = 0.999
-    """U_bar: exact mean of the first 1/(1-decay) values of U, then an EMA with this decay."""
+    """U_bar and sd(U): exact mean and variance of the first 1/(1-decay) values of U, then EMAs with
+    this decay."""
+    uncertainty_norm: str = "zscore"
+    """How U_t enters theta: "zscore", (U - U_bar) / sd(U); or "ratio", U / U_bar - 1, the first
+    reading (its spread on our world models is a few percent, so theta barely moves)."""
+    score_range: Optional[tuple] = None
+    """(floor, target): the regulator's r^c uses the affordance score rescaled to [0, 1] by this
+    range (`reward.cognitive_reward`); None: the r^c the caller passes (PACC's)."""
     modulate: bool = True
     """False for cpp_no_umpr: theta_t = theta_base(phi_t)."""
     center_tolerance: float = 0.25
     """Eq. 12 'peak near the centre': |peak - centre| <= tolerance * size, on each axis."""
     window_mode: str = "fixed"
     """'fixed' (divide by N_r, literal Eq. 23) or 'available' (divide by the steps seen this episode)."""
+
+    def __post_init__(self):
+        if self.uncertainty_norm not in UNCERTAINTY_NORMS:
+            raise ValueError(f"unknown uncertainty_norm {self.uncertainty_norm!r}; valid: {', '.join(UNCERTAINTY_NORMS)}")
+        self.score_range = check_score_range(self.score_range)
 
 
 def peak_near_center(aff_map: np.ndarray, tolerance: float) -> bool:
@@ -84,6 +111,7 @@ class Regulator:
         self.cfg = cfg or RegulatorConfig()
         self._rewards: deque = deque(maxlen=self.cfg.reward_window)
         self.u_bar = 0.0
+        self.u_var = 0.0
         self.u_count = 0
         self.reset()
 
@@ -109,10 +137,23 @@ class Regulator:
             return c.trend_adjust
         return 0.0
 
-    def _update_u_bar(self, u: float) -> None:
+    def _update_u_stats(self, u: float) -> None:
+        """Running mean and variance of U including U_t (exact, then exponentially weighted)."""
         self.u_count += 1
         w = max(1.0 / self.u_count, 1.0 - self.cfg.u_bar_decay)
-        self.u_bar += w * (u - self.u_bar)
+        d = u - self.u_bar
+        self.u_bar += w * d
+        self.u_var = (1.0 - w) * (self.u_var + w * d * d)
+
+    def uncertainty_term(self, u: float) -> float:
+        """lambda_U clip(z, -1, 1), z = (U - U_bar) / sd(U) ("zscore") or U / U_bar - 1 ("ratio");
+        0 while the statistic is undefined (no spread, U_bar = 0)."""
+        if self.cfg.uncertainty_norm == "zscore":
+            sd = math.sqrt(self.u_var)
+            z = (u - self.u_bar) / sd if sd > 1e-12 else 0.0
+        else:
+            z = u / self.u_bar - 1.0 if self.u_bar > 1e-12 else 0.0
+        return self.cfg.lambda_u * float(np.clip(z, -1.0, 1.0))
 
     # ---------------------------------------------------------------- step
     def update(self, cognitive_reward: float, obs_error: float, reward_error: float, theta_base: float) -> float:
@@ -125,16 +166,13 @@ class Regulator:
         self.eps_trend = abs(self.r_bar - c.r_threshold)
         # Eq. 24
         self.uncertainty = c.w_obs * float(obs_error) + c.w_reward * float(reward_error) + c.w_trend * self.eps_trend
-        self._update_u_bar(self.uncertainty)
+        self._update_u_stats(self.uncertainty)
         # Eq. 28, then Eq. 27
         self.counter = 0 if r > c.stagnation_reward else self.counter + 1
         self.stagnation = min(c.stagnation_max, c.stagnation_rate * self.counter)
         self.trend = self.trend_adjustment(self.r_bar)  # Eq. 26
-        if self.u_bar > 1e-12:
-            self.u_term = c.lambda_u * float(np.clip(self.uncertainty / self.u_bar - 1.0, -1.0, 1.0))
-        else:
-            self.u_term = 0.0
-        if c.modulate:  # Eq. 25 (+ the U term DESIGN 4.3 adds; lambda_U = 0 is the literal Eq. 25)
+        self.u_term = self.uncertainty_term(self.uncertainty)
+        if c.modulate:  # Eq. 25 (+ Eq. 12's U term; lambda_U = 0 is the literal Eq. 25)
             self.theta = float(theta_base) + self.trend - self.stagnation - self.u_term
         else:           # cpp_no_umpr
             self.theta = float(theta_base)
@@ -146,7 +184,7 @@ class Regulator:
 
     # ---------------------------------------------------------------- checkpoint
     _SCALARS = ("counter", "uncertainty", "eps_trend", "r_bar", "trend", "stagnation", "u_term", "theta",
-                "u_bar", "u_count")
+                "u_bar", "u_var", "u_count")
 
     def state_dict(self) -> dict:
         out = {k: (int(getattr(self, k)) if k in ("counter", "u_count") else float(getattr(self, k)))

@@ -36,24 +36,11 @@ from .features import FeatureConfig, FeatureNormalizer
 from .memory import DualMemory, EpisodicMemory, MemoryConfig, context_dim, surprise
 from .phase import PhaseConfig, PhaseController
 from .regulator import Regulator, RegulatorConfig
+from .reward import check_score_range, cognitive_reward
 
-__all__ = ["CognitionConfig", "CognitionBatch", "CognitionOutput", "CPP_AGENTS", "cognitive_reward"]
+__all__ = ["CognitionConfig", "CognitionBatch", "CognitionOutput", "CPP_AGENTS"]
 
 CPP_AGENTS = ("cpp", "cpp_no_pacc", "cpp_no_dmis", "cpp_no_umpr")
-
-
-def cognitive_reward(reward, affordance_score, score_range: Optional[tuple] = None):
-    """r^c_t = r_ext + s_t (DESIGN 4.3): the reward signal of Eqs. 15, 17, 23, 26-28.
-
-    With ``score_range = (floor, target)`` the score enters as ``clip((s - floor) / (target - floor),
-    0, 1)``: 0 where the affordance net scores a view with no target near, 1 where the target is in
-    reach, so Table 5's thresholds (0.05 / 0.2 / 0.4 / 0.7) see a signal on the [0, 1] scale they
-    were set for (docs/decisions.md, "PACC calibration")."""
-    s = np.asarray(affordance_score, dtype=np.float64)
-    if score_range is not None:
-        floor, target = score_range
-        s = np.clip((s - floor) / (target - floor), 0.0, 1.0)
-    return np.asarray(reward, dtype=np.float64) + s
 
 
 @dataclass
@@ -69,11 +56,7 @@ class CognitionConfig:
     """(floor, target) of the affordance score in r^c (:func:`cognitive_reward`); None: the raw score."""
 
     def __post_init__(self):
-        if self.score_range is not None:
-            floor, target = (float(x) for x in self.score_range)
-            if not target > floor:
-                raise ValueError(f"score_range needs floor < target, got {self.score_range}")
-            self.score_range = (floor, target)
+        self.score_range = check_score_range(self.score_range)
 
     @classmethod
     def for_agent(cls, agent: str = "cpp", **overrides) -> "CognitionConfig":
@@ -148,7 +131,7 @@ class CognitionBatch:
 
     @property
     def context_dim(self) -> int:
-        return context_dim(self.feature_dim, self.action_dim)
+        return context_dim(self.action_dim)
 
     def reset(self, env_ids: Optional[Sequence[int]] = None) -> None:
         """New episode for these envs (all by default).  An uncommitted step of theirs is dropped."""
@@ -165,7 +148,10 @@ class CognitionBatch:
             raise RuntimeError("CognitionBatch.observe: commit() the previous step's actions first")
         emb = np.asarray(embedding, dtype=np.float32).reshape(N, self.feature_dim)
         r = np.asarray(reward, dtype=np.float64).reshape(N)
-        rc = cognitive_reward(r, np.asarray(affordance_score).reshape(N), self.cfg.score_range)
+        score = np.asarray(affordance_score).reshape(N)
+        rc = cognitive_reward(r, score, self.cfg.score_range)
+        reg_range = self.cfg.regulator.score_range   # UMPR's own scale (docs/cognition.md item 15)
+        rc_reg = rc if reg_range is None else cognitive_reward(r, score, reg_range)
         r_hat = np.asarray(reward_pred, dtype=np.float64).reshape(N)
         r_err = np.abs(r - r_hat)
         eps_o = np.asarray(obs_error, dtype=np.float64).reshape(N)
@@ -181,7 +167,7 @@ class CognitionBatch:
             phi = pc.update(rc[i], mem.max_similarity(cos))               # Eqs. 15-18
             s = surprise(r[i], r_hat[i], eps_o[i], pc.changed)      # Eq. 19
             out.context[i] = mem.context(f, phi, cos)                      # Eqs. 6, 21-22
-            out.theta[i] = reg.update(rc[i], eps_o[i], r_err[i], pc.theta_base)  # Eqs. 23-28
+            out.theta[i] = reg.update(rc_reg[i], eps_o[i], r_err[i], pc.theta_base)  # Eqs. 23-28
             if affordance_map is not None:
                 out.jump[i] = reg.jump(np.asarray(affordance_map[i]))      # Eq. 12
             out.phase[i], out.phase_onehot[i] = phi, pc.one_hot()

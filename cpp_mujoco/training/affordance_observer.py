@@ -11,8 +11,10 @@ zoom, one `JumpLabeler` per env) and turns its output into replay fields:
   jump_mask         float32          1: every stored step's jump label is valid
   delta             float32          Δ_t, 0 until resolved
   long_return       float32          G_t, 0 until resolved
-  long_mask         float32          1 only at jump steps whose (Δ, G) resolved; stays 0 for jumps
-                                     still pending when their episode ended (and non-jump steps)
+  long_mask         float32          1 only at jump steps whose (Δ, G) resolved by reaching the
+                                     zoomed score; stays 0 for jumps that expired unreached after
+                                     max_steps (capped), jumps still pending when their episode
+                                     ended, and non-jump steps
 
 Resolution: a jump's (Δ, G) resolve at a later push of the same env; the observer remembers the
 flat replay index of every pending jump (from `on_added`) and writes the labels back with
@@ -53,7 +55,7 @@ class AffordanceObserver(Observer):
     def __init__(self, task: str, num_envs: int, image_shape: tuple[int, int, int], predictor=None,
                  gamma: float = 0.997, max_steps: int = 64, labels: bool = True, image_key: str = "rgb",
                  intrinsic_scale: float = INTRINSIC_SCALE, intrinsic_reward: str = "gated",
-                 intrinsic_sigma: float = SIGMA_FRAC):
+                 intrinsic_sigma: float = SIGMA_FRAC, zoomed_std: float | None = 2.0):
         from cpp_mujoco.affordance import task_index
         from cpp_mujoco.affordance.pipeline import AffordancePipeline
         from cpp_mujoco.affordance.predictor import AffordancePredictor
@@ -66,7 +68,8 @@ class AffordanceObserver(Observer):
         self.predictor = predictor if predictor is not None else AffordancePredictor.load()
         self.pipe = AffordancePipeline(self.predictor, self.task, num_envs=num_envs, gamma=gamma,
                                        max_steps=max_steps, intrinsic_scale=intrinsic_scale,
-                                       intrinsic_reward=intrinsic_reward, intrinsic_sigma=intrinsic_sigma)
+                                       intrinsic_reward=intrinsic_reward, intrinsic_sigma=intrinsic_sigma,
+                                       zoomed_std=zoomed_std)
         h, w = image_shape[:2]
         self.channel_shape = (h, w, 1)
         f32 = np.float32
@@ -82,7 +85,7 @@ class AffordanceObserver(Observer):
         self._where: list[dict[int, int]] = [{} for _ in range(num_envs)]
         self._current = np.zeros(num_envs, np.int64)   # labeler index of the step being stored
         self._jump = np.zeros(num_envs, bool)
-        self._writes: list[tuple[int, int, int, float]] = []  # (env, labeler index, delta, G)
+        self._writes: list[tuple[int, int, int, float, bool]] = []  # (env, labeler index, delta, G, capped)
         self._stats = {"steps": 0, "jumps": 0, "zooms": 0, "resolved": 0, "capped": 0, "unresolved": 0,
                        "delta_sum": 0.0, "intrinsic_sum": 0.0}
 
@@ -108,10 +111,12 @@ class AffordanceObserver(Observer):
         s["intrinsic_sum"] += float(intrinsic.sum())
         for i, resolved in enumerate(out.resolved):
             for r in resolved:
-                self._writes.append((i, int(r.index), int(r.delta), float(r.G)))
-                s["resolved"] += 1
-                s["capped"] += int(r.capped)
-                s["delta_sum"] += r.delta
+                self._writes.append((i, int(r.index), int(r.delta), float(r.G), bool(r.capped)))
+                if r.capped:
+                    s["capped"] += 1
+                else:
+                    s["resolved"] += 1
+                    s["delta_sum"] += r.delta
         if not self.labels:
             return {"intrinsic": intrinsic}
         self._jump = out.jump.copy()
@@ -136,9 +141,9 @@ class AffordanceObserver(Observer):
             return
         for i in np.flatnonzero(self._jump):
             self._where[i][int(self._current[i])] = int(index[i])
-        for env, j, delta, g in self._writes:
+        for env, j, delta, g, capped in self._writes:
             flat = self._where[env].pop(j, None)
-            if flat is None:
+            if flat is None or capped:   # an expired label keeps long_mask 0
                 continue
             replay.set("delta", flat, np.float32(delta))
             replay.set("long_return", flat, np.float32(g))

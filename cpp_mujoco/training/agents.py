@@ -99,21 +99,24 @@ def _build_dreamerv3(cfg: TrainConfig, obs_space: gym.spaces.Dict, act_space: gy
         return Built(Agent(obs_space, act_space, cfg.agent_core_config()))
     from cpp_mujoco.agent.variants import VariantConfig, make_agent
 
-    observer = _affordance_observer(cfg, obs_space, labels=False)
+    observer = affordance_observer(cfg, obs_space, labels=False)
     agent = make_agent("dreamerv3", obs_space, act_space,
                        VariantConfig(core=cfg.agent_core_config(), intrinsic_head=True))
     return Built(agent, [observer])
 
 
-def _affordance_observer(cfg: TrainConfig, obs_space: gym.spaces.Dict, labels: bool):
+def affordance_observer(cfg: TrainConfig, obs_space: gym.spaces.Dict, labels: bool):
+    """The run's affordance observer: its task's shipped U-Net, intrinsic reward and, with `labels`,
+    jump labels by the run's LS-Imagine section (cap delta_max, gate zoomed_std)."""
     from cpp_mujoco.affordance.predictor import AffordancePredictor
     from cpp_mujoco.training.affordance_observer import AffordanceObserver
 
-    core = cfg.agent_core_config()
+    core, ls = cfg.agent_core_config(), cfg.ls_imagine_config()
     device = cfg.device if cfg.device.startswith("cuda") else "cpu"
     return AffordanceObserver(cfg.task, cfg.num_envs, obs_space["rgb"].shape,
                               predictor=AffordancePredictor.load(device=device, labels=cfg.affordance_labels),
                               gamma=float(core.behavior.gamma), labels=labels,
+                              max_steps=int(ls.delta_max), zoomed_std=ls.zoomed_std,
                               intrinsic_scale=cfg.intrinsic_scale, intrinsic_reward=cfg.intrinsic_reward,
                               intrinsic_sigma=cfg.intrinsic_sigma)
 
@@ -123,36 +126,29 @@ def _build_ls_imagine(cfg: TrainConfig, obs_space: gym.spaces.Dict, act_space: g
     the affordance observer (maps, zoom, intrinsic reward, jump labels written back into replay)."""
     from cpp_mujoco.agent.variants import make_agent
 
-    observer = _affordance_observer(cfg, obs_space, labels=True)
-    agent = make_agent("ls_imagine", obs_space, act_space, cfg.agent_core_config())
+    observer = affordance_observer(cfg, obs_space, labels=True)
+    agent = make_agent("ls_imagine", obs_space, act_space, _variant_config(cfg))
     return Built(agent, [observer])
 
 
-def cognition_config(cfg: TrainConfig):
-    """The cognition stack of a CPP run: Table 5 defaults with `cfg.agent`'s ablation switch, and for
-    `pacc=calibrated` the affordance score rescaled by its net's range and the reward-weighted memory
-    term of Eq. 15 (docs/decisions.md, "PACC calibration")."""
-    from cpp_mujoco.affordance.predictor import SCORE_RANGE
-    from cpp_mujoco.cognition import CognitionConfig
+def _variant_config(cfg: TrainConfig):
+    """The agent core and the run's LS-Imagine section (ls_imagine and the CPP agents)."""
+    from cpp_mujoco.agent.variants import VariantConfig
 
-    cog = CognitionConfig.for_agent(cfg.agent)
-    if cfg.pacc == "calibrated":
-        cog.score_range = SCORE_RANGE[cfg.affordance_labels]
-        cog.memory.progress_similarity = "reward_weighted"
-    return cog
+    return VariantConfig(core=cfg.agent_core_config(), ls=cfg.ls_imagine_config())
 
 
 def _build_cpp(cfg: TrainConfig, obs_space: gym.spaces.Dict, act_space: gym.spaces.Discrete) -> Built:
     """CPP (and its ablations, by `cfg.agent`): `CPPAgent` (LS-Imagine + φ-conditioned world model,
     [φ, c]-conditioned actor-critic, w_explore entropy scaling) and the cognition observer, which
-    wraps the affordance observer and a `CognitionBatch` (`cognition_config(cfg)`)."""
+    wraps the affordance observer and a `CognitionBatch` (the run's `cpp` config section)."""
     from cpp_mujoco.agent.cpp import make_cpp_agent
     from cpp_mujoco.training.cognition_observer import CognitionObserver
 
-    affordance = _affordance_observer(cfg, obs_space, labels=True)
-    agent = make_cpp_agent(cfg.agent, obs_space, act_space, cfg.agent_core_config())
+    affordance = affordance_observer(cfg, obs_space, labels=True)
+    agent = make_cpp_agent(cfg.agent, obs_space, act_space, _variant_config(cfg))
     observer = CognitionObserver(affordance, cfg.num_envs, agent.embed_dim, int(act_space.n),
-                                 cognition_config(cfg))
+                                 cfg.cognition_config())
     return Built(agent, [observer])
 
 

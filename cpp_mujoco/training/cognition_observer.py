@@ -5,7 +5,7 @@ reward, jump labels; all its fields and its "affordance" policy key are kept) wi
 `CognitionBatch` for the run's envs, and adds:
 
   policy keys   wm_cond (3,)          φ one-hot (Eq. 11)
-                ac_cond (3 + C,)      [φ, c] (Eq. 14), C = context_dim(D, A)
+                ac_cond (3 + C,)      [φ, c] (Eq. 14), C = context_dim(A) = 2 A + 8
   replay only   phase () float32      index of φ (0 explore, 1 approach, 2 complete)
                 theta ()              θ_t of UMPR (Eqs. 23-28), the jump threshold of Eq. 12
                 uncertainty ()        U_t (Eq. 24)
@@ -45,13 +45,14 @@ import gymnasium as gym
 import numpy as np
 
 from cpp_mujoco.affordance.score import affordance_score
+from cpp_mujoco.agent.cpp import THETA_KEY
 from cpp_mujoco.cognition import CognitionBatch, CognitionConfig
 from cpp_mujoco.cognition.memory import context_dim, observation_rmse
 from cpp_mujoco.cognition.regulator import jump_flag
 from cpp_mujoco.training.agents import Observer
 
 PHASE_DIM = 3
-COG_FIELDS = ("phase", "theta", "uncertainty", "entropy_scale", "cpp_jump")
+COG_FIELDS = ("phase", THETA_KEY, "uncertainty", "entropy_scale", "cpp_jump")
 # The latest cognition output handed to the policy (and checkpointed as "last").
 OUTPUT_KEYS = ("phase_onehot", "context", "theta", "uncertainty", "entropy_scale")
 
@@ -122,7 +123,7 @@ class CognitionObserver(Observer):
         self.num_envs, self.image_key = int(num_envs), image_key
         self.cfg = cfg or CognitionConfig()
         self.cog = CognitionBatch(self.cfg, num_envs, embed_dim, action_dim)
-        self.context_dim = context_dim(embed_dim, action_dim)
+        self.context_dim = context_dim(action_dim)
         self.proxy = _OnceMaps(self.aff.pipe.predictor)
         self.aff.pipe.predictor = self.proxy
         f32 = np.float32
@@ -164,7 +165,7 @@ class CognitionObserver(Observer):
         s["jumps"] += int(decision.sum())
         s["phase_sum"] += handed["wm_cond"].sum(0)
         out.update({"wm_cond": handed["wm_cond"], "ac_cond": handed["ac_cond"],
-                    "phase": handed["wm_cond"].argmax(1).astype(np.float32), "theta": self._last["theta"].copy(),
+                    "phase": handed["wm_cond"].argmax(1).astype(np.float32), THETA_KEY: self._last["theta"].copy(),
                     "uncertainty": self._last["uncertainty"].copy(),
                     "entropy_scale": handed["entropy_scale"].astype(np.float32),
                     "cpp_jump": decision.astype(np.float32)})

@@ -7,9 +7,16 @@ agent preset and the device (the resolved config is what gets saved in the run's
 Overrides from the command line, two equivalent forms:
   flat flags         --task HarvestSand-v0 --steps 20000 --num-envs 2 ...  (the common fields)
   dotted --set       --set steps=20000 --set agent.world_model.rssm.deter=128
-                     `agent.<path>` (or `agent_config.<path>`) edits the agent-core config
-                     (`cpp_mujoco.agent.config.AgentConfig`); any other path is a TrainConfig
-                     field. Values are parsed as YAML scalars/lists (128, 3e-4, true, [1, 2]).
+                     A dotted path starts with a config section:
+                       agent.<path> (or agent_config.<path>)  the agent core
+                                          (`cpp_mujoco.agent.config.AgentConfig`)
+                       ls_imagine.<field>  LS-Imagine's settings (`agent.long_term.LSImagineConfig`;
+                                          ls_imagine and the CPP agents)
+                       cpp.<module>.<field>  CPP's cognition modules, Table 5 and the rest
+                                          (`cognition.CognitionConfig`; the CPP agents)
+                     any other key is a TrainConfig field. Values are parsed as YAML
+                     scalars/lists (128, 3e-4, true, [1, 2]).
+Every section is saved resolved in config.json and compared on resume like any other field.
 """
 
 from __future__ import annotations
@@ -105,6 +112,8 @@ class TrainConfig:
                                           # (score rescaled by the net's SCORE_RANGE, reward-weighted
                                           # memory term; docs/decisions.md "PACC calibration")
     agent_config: dict[str, Any] = field(default_factory=dict)  # resolved AgentConfig as a dict
+    ls_imagine: dict[str, Any] = field(default_factory=dict)    # resolved LSImagineConfig (ls_imagine, cpp*)
+    cpp: dict[str, Any] = field(default_factory=dict)           # resolved CognitionConfig (cpp*)
 
     # -- helpers -------------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
@@ -133,6 +142,21 @@ class TrainConfig:
         from cpp_mujoco.agent.config import AgentConfig, from_dict
 
         return from_dict(AgentConfig, self.agent_config)
+
+    def ls_imagine_config(self):
+        """The LSImagineConfig of a resolved config (LS-Imagine's defaults where it has none)."""
+        from cpp_mujoco.agent.config import from_dict
+        from cpp_mujoco.agent.long_term import LSImagineConfig
+
+        return from_dict(LSImagineConfig, self.ls_imagine)
+
+    def cognition_config(self):
+        """The CognitionConfig of a resolved config of a CPP agent."""
+        from cpp_mujoco.cognition import CognitionConfig
+
+        if not self.cpp:
+            raise ValueError(f"agent {self.agent!r} has no cognition config (only {', '.join(CPP_AGENTS)})")
+        return CognitionConfig.from_dict(self.cpp)
 
 
 # -- validation ---------------------------------------------------------------------------------
@@ -216,35 +240,56 @@ def _check_type(hint: Any, value: Any, path: str) -> Any:
     return value
 
 
-def apply_override(cfg: TrainConfig, agent_overrides: dict[str, Any], key: str, value: Any) -> None:
-    """Apply one `key=value`: TrainConfig fields directly, `agent.*` collected for the agent core."""
-    for prefix in ("agent.", "agent_config."):
-        if key.startswith(prefix):
-            agent_overrides[key[len(prefix):]] = value
-            return
+# Config sections set by dotted paths: the section name, and the TrainConfig field that holds it.
+SECTIONS = {"agent": "agent_config", "ls_imagine": "ls_imagine", "cpp": "cpp"}
+_SECTION_ALIASES = {"agent_config": "agent"}
+
+
+def apply_override(cfg: TrainConfig, overrides: dict[str, Any], key: str, value: Any) -> None:
+    """Apply one `key=value`: TrainConfig fields directly; a section's dotted path (`agent.*`,
+    `ls_imagine.*`, `cpp.*`) is collected in `overrides` for `resolve`."""
+    head, dot, rest = key.partition(".")
+    head = _SECTION_ALIASES.get(head, head)
+    if dot and head in SECTIONS:
+        overrides[f"{head}.{rest}"] = value
+        return
     hints = typing.get_type_hints(TrainConfig)
-    if key not in hints or key == "agent_config":
-        names = sorted(n for n in hints if n != "agent_config")
-        raise ValueError(f"unknown config field {key!r}; valid fields: {', '.join(names)}, "
-                         f"or agent.<path> for the agent core (e.g. agent.world_model.rssm.deter)")
+    if key not in hints or key in SECTIONS.values():
+        names = sorted(n for n in hints if n not in SECTIONS.values())
+        raise ValueError(f"unknown config field {key!r}; valid fields: {', '.join(names)}, or a section's "
+                         f"dotted path: agent.<path> (e.g. agent.world_model.rssm.deter), "
+                         f"ls_imagine.<field> (e.g. ls_imagine.jump_threshold), cpp.<module>.<field> "
+                         f"(e.g. cpp.regulator.lambda_u)")
     setattr(cfg, key, _check_type(hints[key], value, key))
 
 
 def _set_path(obj: Any, path: list[str], value: Any, full: str) -> Any:
-    """Functional update of a nested frozen dataclass along `path`."""
+    """Functional update of a nested config dataclass along `path` (`full`: the whole dotted key,
+    for messages)."""
     if not dataclasses.is_dataclass(obj):
-        raise ValueError(f"agent.{full}: {'.'.join(path)} is not a config section")
+        raise ValueError(f"{full}: {'.'.join(path)} is not a config section")
     hints = typing.get_type_hints(type(obj))
     name = path[0]
     if name not in hints:
-        raise ValueError(f"unknown agent config field agent.{full}; valid at this level: "
-                         f"{', '.join(sorted(hints))}")
+        raise ValueError(f"unknown config field {full}; valid at this level: {', '.join(sorted(hints))}")
     if len(path) == 1:
         current = getattr(obj, name)
-        if dataclasses.is_dataclass(current) or isinstance(current, tuple):
-            raise ValueError(f"agent.{full} is a section; set one of its fields instead")
-        return dataclasses.replace(obj, **{name: _check_type(hints[name], value, f"agent.{full}")})
+        if dataclasses.is_dataclass(current) or (isinstance(current, tuple) and
+                                                 any(dataclasses.is_dataclass(v) for v in current)):
+            raise ValueError(f"{full} is a section; set one of its fields instead")
+        if isinstance(current, tuple) and not (value is None and type(None) in typing.get_args(hints[name])):
+            # a tuple of numbers (one per phase, a range, ...): a list of the same length
+            if not isinstance(value, list) or len(value) != len(current):
+                raise ValueError(f"{full}: expected a list of {len(current)} values, got {value!r}")
+            return dataclasses.replace(obj, **{name: tuple(_check_type(type(c), v, full)
+                                                           for c, v in zip(current, value))})
+        return dataclasses.replace(obj, **{name: _check_type(hints[name], value, full)})
     return dataclasses.replace(obj, **{name: _set_path(getattr(obj, name), path[1:], value, full)})
+
+
+def _section_overrides(overrides: dict[str, Any], section: str) -> dict[str, Any]:
+    prefix = section + "."
+    return {k[len(prefix):]: v for k, v in overrides.items() if k.startswith(prefix)}
 
 
 def detect_device(device: str) -> str:
@@ -255,9 +300,52 @@ def detect_device(device: str) -> str:
     return "cuda" if torch.cuda.is_available() else "cpu"
 
 
-def resolve(cfg: TrainConfig, agent_overrides: dict[str, Any] | None = None) -> TrainConfig:
-    """Validate and fill every None field. Returns a new, fully concrete TrainConfig."""
+def default_cognition(cfg: TrainConfig):
+    """The cognition stack of a CPP run before `cpp.*` overrides: Table 5 with `cfg.agent`'s
+    ablation switch; UMPR's r^c on the affordance score rescaled by its net's range
+    (docs/decisions.md "UMPR scaled to our signals"); for `pacc=calibrated` PACC's too, with the
+    reward-weighted memory term of Eq. 15 (docs/decisions.md "PACC calibration")."""
+    from cpp_mujoco.affordance.predictor import SCORE_RANGE
+    from cpp_mujoco.cognition import CognitionConfig
+
+    cog = CognitionConfig.for_agent(cfg.agent)
+    cog.regulator.score_range = SCORE_RANGE[cfg.affordance_labels]
+    if cfg.pacc == "calibrated":
+        cog.score_range = SCORE_RANGE[cfg.affordance_labels]
+        cog.memory.progress_similarity = "reward_weighted"
+    return cog
+
+
+def _resolve_section(cfg: TrainConfig, section: str, default: Any, overrides: dict[str, Any]) -> dict[str, Any]:
+    """A section as a plain dict: its saved value (or `default`, None for an agent without it),
+    then its dotted overrides."""
+    from cpp_mujoco.agent.config import from_dict, to_dict
+
+    mine = _section_overrides(overrides, section)
+    if default is None:
+        if mine:
+            raise ValueError(f"{section}.* configures {'CPP' if section == 'cpp' else 'LS-Imagine'}; "
+                             f"agent {cfg.agent!r} has no such section (got {', '.join(sorted(mine))})")
+        return {}
+    saved = getattr(cfg, SECTIONS[section])
+    value = (from_dict(type(default), saved) if section != "cpp" else type(default).from_dict(saved)) \
+        if saved else default
+    for key, v in mine.items():
+        value = _set_path(value, key.split("."), v, f"{section}.{key}")
+    return to_dict(value)   # dataclasses.replace ran each edited section's own validation
+
+
+def resolve(cfg: TrainConfig, overrides: dict[str, Any] | None = None) -> TrainConfig:
+    """Validate and fill every None field. Returns a new, fully concrete TrainConfig.
+    `overrides`: dotted section paths (`agent.world_model.rssm.deter`, `ls_imagine.jump_threshold`,
+    `cpp.regulator.lambda_u`) to their values, as `apply_override` collects them."""
     from cpp_mujoco.agent.config import AgentConfig, from_dict, preset, to_dict
+    from cpp_mujoco.agent.long_term import LSImagineConfig
+
+    overrides = overrides or {}
+    unknown = sorted(k for k in overrides if k.partition(".")[0] not in SECTIONS)
+    if unknown:
+        raise ValueError(f"overrides must start with a section ({', '.join(SECTIONS)}); got {unknown}")
 
     cfg = dataclasses.replace(cfg)
     cfg.task = canonical_task(cfg.task)
@@ -274,8 +362,8 @@ def resolve(cfg: TrainConfig, agent_overrides: dict[str, Any] | None = None) -> 
     agent_cfg = preset(cfg.preset)
     if cfg.agent_config:
         agent_cfg = from_dict(AgentConfig, cfg.agent_config)
-    for key, value in (agent_overrides or {}).items():
-        agent_cfg = _set_path(agent_cfg, key.split("."), value, key)
+    for key, value in _section_overrides(overrides, "agent").items():
+        agent_cfg = _set_path(agent_cfg, key.split("."), value, f"agent.{key}")
     agent_cfg = dataclasses.replace(agent_cfg, seed=cfg.seed, device=cfg.device)
     for key, value in PRESET_DEFAULTS[cfg.preset].items():
         if getattr(cfg, key) is None:
@@ -320,6 +408,9 @@ def resolve(cfg: TrainConfig, agent_overrides: dict[str, Any] | None = None) -> 
     if cfg.logdir is None:
         cfg.logdir = str(Path("runs") / f"{short_task(cfg.task)}-{cfg.agent}-{cfg.seed}")
     cfg.agent_config = to_dict(agent_cfg)
+    uses_ls = cfg.agent == "ls_imagine" or cfg.agent in CPP_AGENTS
+    cfg.ls_imagine = _resolve_section(cfg, "ls_imagine", LSImagineConfig() if uses_ls else None, overrides)
+    cfg.cpp = _resolve_section(cfg, "cpp", default_cognition(cfg) if cfg.agent in CPP_AGENTS else None, overrides)
     return cfg
 
 

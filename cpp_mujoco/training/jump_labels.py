@@ -12,6 +12,7 @@ Per env step, in the collection loop::
                        zoom_score=s_z or None, centred=peak_near_centre(M))
     res.index, res.jump          -> store with the step (jump head label)
     res.resolved                 -> [(index, delta, G, capped)] to write back into replay
+                                    (capped: expired unreached, mask it)
     ...
     at episode end:  labeler.mark_episode_end()   (optional: then keep stepping to resolve; those
                                                    pushes return past_end=True, mask those steps)
@@ -21,11 +22,18 @@ Definitions (index i counts this env's pushes, across episodes, from 0):
 
 - Zoom decision: ``p_i > mean(p) + std(p)`` over this env's *earlier* pushes (lifetime running
   stats, population std; never before the first push). ``p_i`` is then added to the stats.
-- ``is_zoomed_i``: ``s'_i >= s_i + 2 std(s)``, std over the earlier pushes' scores (then ``s_i`` is
-  added). ``jump_i = is_zoomed_i and centred`` (the peak near the centre).
+  CPP replaces this rule by its own decision (:attr:`JumpLabeler.decision`, Eq. 12's j_t).
+- ``is_zoomed_i``: ``s'_i >= s_i + zoomed_std * std(s)`` (LS-Imagine's gate, ``zoomed_std = 2``;
+  ``None``: no gate, every zoom),
+  std over the earlier pushes' scores (then ``s_i`` is added). ``jump_i = is_zoomed_i and centred``
+  (the peak near the centre); with a CPP decision, ``jump_i = decision and is_zoomed_i`` (Eq. 12
+  already asks for a centred peak). The gate keeps a zoom that shows barely more of the target
+  than the frame itself from becoming a jump that "arrives" on the next step (Δ = 1).
 - ``Delta_i`` for a jump: the smallest ``k >= 1`` with ``s_{i+k} > s'_i`` (strictly); when
-  ``k`` reaches ``max_steps`` without that, the label resolves with ``Delta = max_steps`` and
-  ``capped=True``.
+  ``k`` reaches ``max_steps`` without that, the label *expires* (``capped=True``): the target
+  was never reached, so the caller masks its Delta and G as for a label still pending when its
+  episode ends. Training Δ = max_steps there would teach the model jumps that arrive somewhere
+  they never did.
 - ``G_i``: the discount-weighted mean of ``u = reward + intrinsic`` over the steps strictly inside
   the jump, ``sum_{k=1}^{Delta-1} gamma^(k-1) u_{i+k} / sum_{k=1}^{Delta-1} gamma^(k-1)``, and 0 when
   ``Delta = 1``. ``reward`` is the reward received on arriving at the pushed observation (the
@@ -100,7 +108,7 @@ class RunningStats:
 class JumpLabeler:
     """Per-env jump labels (module docstring). ``gamma`` 0.997 as the agent's discount."""
 
-    def __init__(self, gamma: float = 0.997, max_steps: int = 64, zoomed_std: float = 2.0):
+    def __init__(self, gamma: float = 0.997, max_steps: int = 64, zoomed_std: float | None = 2.0):
         if max_steps < 1:
             raise ValueError("max_steps must be >= 1")
         self.gamma = gamma
@@ -113,8 +121,8 @@ class JumpLabeler:
         self._pending: list[tuple[int, float]] = []   # (index, zoomed score) in index order
         self._u: dict[int, float] = {}                 # index -> reward + intrinsic, while needed
         # CPP hook: an external jump decision for the next push (Eq. 12's j_t = [max M_t > θ_t],
-        # centred), replacing the mean + std zoom rule and the zoomed-score/centre label test.
-        # Consumed by `push`; None (the default, LS-Imagine) keeps the rules above.
+        # centred), replacing the mean + std zoom rule and the centre test; the zoomed-score gate
+        # still applies. Consumed by `push`; None (the default, LS-Imagine) keeps the rules above.
         self.decision: bool | None = None
 
     # ---- queries --------------------------------------------------------------------------------
@@ -143,8 +151,9 @@ class JumpLabeler:
             raise ValueError("wants_zoom() is true for this step: pass zoom_score (s' of the zoomed map)")
         self._u[i] = float(reward) + float(intrinsic)
         resolved = self._resolve(i, float(score))
-        is_zoomed = bool(zoom and zoom_score >= score + self.zoomed_std * self.s_stats.std)
-        jump = bool(is_zoomed and centred) if self.decision is None else bool(zoom)
+        is_zoomed = bool(zoom and (self.zoomed_std is None or
+                                   zoom_score >= score + self.zoomed_std * self.s_stats.std))
+        jump = bool(is_zoomed and (centred if self.decision is None else True))
         self.decision = None
         if jump:
             self._pending.append((i, float(zoom_score)))

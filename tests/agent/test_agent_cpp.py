@@ -11,7 +11,7 @@ import torch
 
 from cpp_mujoco.agent import CPPAgent, preset
 from cpp_mujoco.agent.long_term import affordance_channel
-from cpp_mujoco.agent.cpp import make_cpp_agent as make_agent
+from cpp_mujoco.agent.cpp import THETA_KEY, make_cpp_agent as make_agent
 from cpp_mujoco.cognition import CPP_AGENTS, CognitionConfig
 from cpp_mujoco.cognition.memory import context_dim
 
@@ -45,7 +45,8 @@ def batch(agent, seed: int = 0, scale: float | None = None) -> dict[str, np.ndar
            "long_return": rng.random((B, T)).astype(np.float32),
            "intrinsic": 0.01 * rng.random((B, T)).astype(np.float32),
            "wm_cond": np.eye(3, dtype=np.float32)[rng.integers(0, 3, (B, T))],
-           "ac_cond": rng.random((B, T, agent.config.behavior.cond_dim)).astype(np.float32)}
+           "ac_cond": rng.random((B, T, agent.config.behavior.cond_dim)).astype(np.float32),
+           THETA_KEY: rng.uniform(0.25, 0.8, (B, T)).astype(np.float32)}
     out["is_first"][:, 0] = True
     if scale is not None:
         out["entropy_scale"] = np.full((B, T), scale, np.float32)
@@ -57,7 +58,7 @@ def test_config_dims(agent):
     assert cfg.world_model.rssm.cond_dim == 3
     conditioned = {h.name for h in cfg.world_model.heads if h.conditioned}
     assert {"reward", "intrinsic"} <= conditioned
-    assert agent.context_dim == context_dim(agent.embed_dim, A)
+    assert agent.context_dim == context_dim(A) == 2 * A + 8   # fixed: not the embedding size
     assert cfg.behavior.cond_dim == 3 + agent.context_dim
     assert agent.agent_name == "cpp" and isinstance(agent, CPPAgent)
 
@@ -110,6 +111,28 @@ def test_entropy_scale_multiplies_entropy_coefficient(agent):
     assert abs(l1 - ldef) < 1e-6                # scale 1 == the core's coefficient
     assert abs((l2 - l0) - 2 * (l1 - l0)) < 1e-5  # linear in the scale
     assert l2 < l0                                # the entropy bonus lowers the loss
+
+
+def test_imagination_jumps_at_the_stored_theta(agent):
+    """Eq. 12 in imagination: each start's threshold is the θ_t the cognition observer stored with
+    that step (a mismatch between the key it writes and the one the agent reads once left every
+    start at LS-Imagine's 0.5)."""
+    from cpp_mujoco.training.cognition_observer import COG_FIELDS
+
+    assert THETA_KEY in COG_FIELDS                      # the observer stores what the agent reads
+    data = agent.wm.preprocess(agent._to_torch(batch(agent)))
+    threshold = agent.jump_threshold(data, B * T)
+    assert torch.equal(threshold, data[THETA_KEY].reshape(-1).float())
+    seen = []
+    agent = copy.deepcopy(agent)
+    agent.jump_fn = lambda p_jump, p_end, th: seen.append(th) or p_jump > 2.0   # records, never jumps
+    with torch.no_grad():
+        _, post, _ = agent.wm.loss(data)
+        agent._imagine_for_training(post, data)
+    assert seen and all(torch.equal(th, threshold) for th in seen)
+    del data[THETA_KEY]
+    with pytest.raises(KeyError, match=THETA_KEY):
+        agent.jump_threshold(data, B * T)
 
 
 def test_trains_with_conditioning(agent):

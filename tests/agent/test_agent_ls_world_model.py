@@ -255,3 +255,47 @@ def test_dreamerv3_variant_with_optional_intrinsic_head():
     assert np.isfinite(metrics["loss/intrinsic"])
     with pytest.raises(ValueError):
         make_agent("cpp", space(), gym.spaces.Discrete(A), config())
+
+
+def test_zoomed_posterior_trains_the_heads_with_jump_target_zero():
+    """LS-Imagine's long-term branch: the single-state heads also learn on the zoomed posterior s'_t,
+    with the step's own reward / continue / intrinsic targets and jump = 0 (not the step's jump = 1),
+    weighted by zoom_heads_scale; Δ and G (which read [f_t, f'_t]) are not among them."""
+    agent = make_agent("ls_imagine", space(), gym.spaces.Discrete(A), config())
+    wm = agent.wm
+    for p in wm.heads["jump"].parameters():        # a jump head that does not predict 0.5 everywhere
+        torch.nn.init.normal_(p, std=0.3)
+    data = wm.preprocess(agent._to_torch(ls_batch(2)))
+    seen = {}
+    inner = wm._zoom_heads_loss
+
+    def spy(post_long, data_, rows, cond, mean, metrics):
+        seen.update(post=post_long, rows=rows)
+        return inner(post_long, data_, rows, cond, mean, metrics)
+
+    wm._zoom_heads_loss = spy
+    torch.manual_seed(0)
+    with torch.no_grad():
+        total, _, metrics = wm.loss(data)
+    rows, feat = seen["rows"], seen["post"].feat()
+    assert {"loss/zoom_reward", "loss/zoom_cont", "loss/zoom_intrinsic", "loss/zoom_jump"} <= set(metrics)
+    assert "loss/zoom_delta" not in metrics and "loss/zoom_long_return" not in metrics
+    long_mask = data["long_mask"].reshape(-1)
+    assert (long_mask[rows] == 1).all() and (data["jump"].reshape(-1)[rows] == 1).all()
+    with torch.no_grad():
+        p_jump = wm.jump_prob(feat)
+    want = -torch.log1p(-p_jump).sum() / long_mask.sum()            # Bernoulli NLL of target 0
+    assert metrics["loss/zoom_jump"].item() == pytest.approx(want.item(), rel=1e-4)
+    assert metrics["loss/zoom_jump"].item() != pytest.approx((-torch.log(p_jump).sum() / long_mask.sum()).item(),
+                                                             rel=1e-2)
+    # zoom_heads_scale weights exactly these terms: off, the total loses their sum.
+    off = make_agent("ls_imagine", space(), gym.spaces.Discrete(A),
+                     VariantConfig(core=config(), ls=LSImagineConfig(zoom_heads_scale=0.0)))
+    off.wm.load_state_dict(wm.state_dict())
+    torch.manual_seed(0)
+    with torch.no_grad():
+        total_off, _, metrics_off = off.wm.loss(data)
+    zoom_terms = sum(wm.head_cfgs[k[len("loss/zoom_"):]].scale * v for k, v in metrics.items()
+                     if k.startswith("loss/zoom_") and k != "loss/zoom_recon")
+    assert not any(k.startswith("loss/zoom_") and k != "loss/zoom_recon" for k in metrics_off)
+    assert (total - total_off).item() == pytest.approx(zoom_terms.item(), rel=1e-4)

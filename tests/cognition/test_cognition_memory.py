@@ -164,12 +164,12 @@ def test_working_memory_attention_eq6_hand_computation():
         mem.write(np.array(f, np.float32), a, r, 0.0, EXPLORE)
     assert mem.episodic.size == 0
     c = mem.context(np.array([1.0, 0.0], np.float32), EXPLORE)
-    L = context_layout(2, 3)
-    assert c.shape == (context_dim(2, 3),) == (12,)
-    np.testing.assert_allclose(c[L["wm_feature"]], [0.66524096 - 0.09003057, 0.24472847], atol=1e-6)
+    L = context_layout(3)
+    assert c.shape == (context_dim(3),) == (14,)
     np.testing.assert_allclose(c[L["wm_action"]], [0.66524096, 0.24472847, 0.09003057], atol=1e-6)
     np.testing.assert_allclose(c[L["wm_reward"]], [0.66524096 + 2 * 0.09003057], atol=1e-6)
-    np.testing.assert_array_equal(c[:6], 0.0)                              # no episodic memories
+    np.testing.assert_allclose(c[L["wm_similarity"]], [0.66524096 - 0.09003057], atol=1e-6)  # sum alpha cos
+    np.testing.assert_array_equal(c[:L["wm_action"].start], 0.0)           # no episodic memories
 
 
 def test_working_memory_keeps_last_k_and_clears_per_episode():
@@ -177,20 +177,25 @@ def test_working_memory_keeps_last_k_and_clears_per_episode():
     for r in (5.0, 1.0, 3.0):
         mem.write(np.array([1.0, 0.0], np.float32), 0, r, 0.0, EXPLORE)
     c = mem.context(np.array([1.0, 0.0], np.float32), EXPLORE)
-    assert c[context_layout(2, 2)["wm_reward"]][0] == pytest.approx(2.0)  # mean of the last 2: equal weights
+    assert c[context_layout(2)["wm_reward"]][0] == pytest.approx(2.0)     # mean of the last 2: equal weights
     mem.reset()
     np.testing.assert_array_equal(mem.context(np.array([1.0, 0.0], np.float32), EXPLORE), 0.0)
 
 
 def test_context_retrieved_blocks():
     mem = filled_memory(0.7, k=2)
+    mem.episodic.actions[:6] = [[1, 0], [1, 0], [0, 1], [0, 1], [0, 1], [0, 1]]
     c = mem.context(E1, APPROACH)
-    L = context_layout(3, 2)
-    # top 2: slot 1 (cos .8, approach, r=1) and slot 0 (cos 1, explore, r=0)
-    np.testing.assert_allclose(c[L["retrieved_feature"]], (unit_with_cos(0.8) + unit_with_cos(1.0)) / 2, atol=1e-6)
+    L = context_layout(2)
+    assert c.shape == (context_dim(2),) == (12,)
+    # top 2: slot 1 (cos .8, approach, r=1) and slot 0 (cos 1, explore, r=0), both took action 0
+    assert mem.last_retrieved.tolist() == [1, 0]
     assert c[L["retrieved_reward"]][0] == pytest.approx(0.5)
     np.testing.assert_allclose(c[L["retrieved_phase_mix"]], [0.5, 0.5, 0.0])
-    assert mem.last_retrieved.tolist() == [1, 0]
+    assert c[L["retrieved_similarity"]][0] == pytest.approx(0.9)           # mean cos of the two, not of all
+    np.testing.assert_allclose(c[L["retrieved_action_mix"]], [1.0, 0.0])
+    assert c[L["retrieved_fill"]][0] == 1.0                               # 2 of K_r = 2
+    assert filled_memory(0.7, k=10).context(E1, APPROACH)[L["retrieved_fill"]][0] == pytest.approx(0.6)
 
 
 # ------------------------------------------------------------------ ablation, checkpoints
@@ -198,7 +203,7 @@ def test_disabled_memory_no_dmis():
     mem = DualMemory(MemoryConfig(enabled=False, tau_0=-1.0), 3, 2)
     assert not mem.write(E1, 0, 1.0, 5.0, EXPLORE)
     assert mem.episodic.size == 0 and mem.working.size == 0
-    np.testing.assert_array_equal(mem.context(E1, EXPLORE), np.zeros(context_dim(3, 2)))
+    np.testing.assert_array_equal(mem.context(E1, EXPLORE), np.zeros(context_dim(2)))
     assert mem.max_similarity(mem.cosines(E1)) is None
 
 

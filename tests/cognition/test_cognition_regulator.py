@@ -70,16 +70,43 @@ def test_reset_clears_counter_and_window_keeps_u_bar():
 STEPS = [(0.2, 0.5), (0.6, 0.5), (0.0, 0.0), (10.0, 0.0)]   # (eps_o, eps_r), r^c = 0 throughout
 
 
-def test_theta_uncertainty_term_and_clip():
-    reg = Regulator()                                        # lambda_U = 0.05
+def test_theta_uncertainty_term_is_standardised_and_clipped():
+    reg = Regulator()                                        # lambda_U = 0.1
     got = [reg.update(0.0, eo, er, 0.6) for eo, er in STEPS]
-    # U = .26, .46, .01, 5.01; U_bar = running mean including U_t
-    want = [0.6 - 0.1 - 0.01 - 0.0,                                   # U / U_bar = 1
-            0.6 - 0.1 - 0.02 - 0.05 * (0.46 / 0.36 - 1),             # 0.4661111
-            0.6 - 0.1 - 0.03 - 0.05 * (0.01 / (0.73 / 3) - 1),       # 0.5179452
-            0.6 - 0.1 - 0.04 - 0.05 * 1.0]                           # 5.01 / 1.435 - 1 = 2.49 -> clip 1
+    # U = .26, .46, .01, 5.01 (0.5 eps_o + 0.3 eps_r + 0.2 |0 - 0.05|). Running mean and variance
+    # including U_t: (.26, 0), (.36, .01), (.24333, .033889), (1.435, 4.285625).
+    want = [0.6 - 0.1 - 0.01 - 0.0,                          # one value: no spread, no U term
+            0.6 - 0.1 - 0.02 - 0.1 * 1.0,                    # (.46 - .36) / .1 = 1
+            0.6 - 0.1 - 0.03 + 0.1 * 1.0,                    # (.01 - .24333) / .18409 = -1.27 -> -1
+            0.6 - 0.1 - 0.04 - 0.1 * 1.0]                    # (5.01 - 1.435) / 2.0702 = 1.73 -> 1
     np.testing.assert_allclose(got, want, atol=1e-9)
-    np.testing.assert_allclose(got, [0.49, 0.4661111, 0.5179452, 0.41], atol=1e-7)
+    np.testing.assert_allclose([reg.u_bar, reg.u_var], [1.435, 4.285625], atol=1e-9)
+
+
+def test_theta_uncertainty_term_inside_the_clip():
+    reg = Regulator()
+    reg.update(0.0, 0.2, 0.5, 0.6)                           # U = .26
+    reg.update(0.0, 0.6, 0.5, 0.6)                           # U = .46: mean .36, variance .01
+    theta = reg.update(0.0, 0.8, 0.0, 0.6)                   # U = .41
+    mean = 0.36 + (0.41 - 0.36) / 3
+    var = (2 / 3) * (0.01 + (1 / 3) * 0.05 ** 2)
+    z = (0.41 - mean) / var ** 0.5                           # 0.392
+    assert reg.u_term == pytest.approx(0.1 * z, abs=1e-12)
+    assert theta == pytest.approx(0.6 - 0.1 - 0.03 - 0.1 * z, abs=1e-12)
+
+
+def test_u_statistics_turn_exponential_after_the_warm_up():
+    reg = Regulator(RegulatorConfig(u_bar_decay=0.5))        # exact for 2 values, then EMA weight .5
+    for u in (1.0, 3.0, 7.0):
+        reg.update(1.0, 2.0 * u, 0.0, 0.6)                   # r_bar = 0.05, .1, .15: eps_trend varies
+    us = [0.5 * 2.0 * u + 0.2 * abs(k / 20 - 0.05) for k, u in zip((1, 2, 3), (1.0, 3.0, 7.0))]
+    mean, var = 0.0, 0.0
+    for n, u in enumerate(us, 1):
+        w = max(1 / n, 0.5)
+        d = u - mean
+        mean += w * d
+        var = (1 - w) * (var + w * d * d)
+    assert reg.u_bar == pytest.approx(mean) and reg.u_var == pytest.approx(var)
 
 
 def test_lambda_u_zero_is_literal_eq25():
@@ -88,13 +115,13 @@ def test_lambda_u_zero_is_literal_eq25():
     np.testing.assert_allclose(got, [0.49, 0.48, 0.47, 0.46], atol=1e-12)
 
 
-def test_zero_uncertainty_is_safe():
+def test_constant_uncertainty_has_no_u_term():
     reg = Regulator()
-    for _ in range(3):
-        reg.update(1.0, 0.0, 0.0, 0.6)                      # r_bar = .05, .1, .15 -> U = 0, .01, .02
-    assert np.isfinite(reg.theta)
+    for _ in range(5):
+        reg.update(0.0, 0.3, 0.0, 0.6)                      # U constant: sd(U) = 0
+    assert reg.u_term == 0.0 and np.isfinite(reg.theta)
     reg2 = Regulator()
-    reg2.update(1.0, 0.0, 0.0, 0.6)                         # U = U_bar = 0: no U term
+    reg2.update(1.0, 0.0, 0.0, 0.6)                         # U = 0 on the first step: no U term
     assert reg2.u_term == 0.0 and reg2.theta == pytest.approx(0.6)
 
 

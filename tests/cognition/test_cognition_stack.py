@@ -46,7 +46,7 @@ def test_for_agent_switches():
 def test_observe_output_shapes_and_call_order():
     b = CognitionBatch(CognitionConfig(), N, D, A)
     out = run(b, np.random.default_rng(0), 1)[0]
-    assert out.context.shape == (N, context_dim(D, A)) == (N, 2 * D + A + 5)
+    assert out.context.shape == (N, context_dim(A)) == (N, 2 * A + 8)
     assert out.phase_onehot.shape == (N, 3) and out.context.dtype == np.float32
     assert (out.phase == EXPLORE).all()
     np.testing.assert_allclose(out.entropy_scale, 1.6)
@@ -142,8 +142,8 @@ def test_ablation_no_dmis_context_zero():
     assert all(m.episodic.size == 0 for m in b.memory)
     full = CognitionBatch(CognitionConfig(), N, D, A)
     outs_full = run(full, np.random.default_rng(6), 60)
-    L = context_layout(D, A)
-    assert np.abs(outs_full[-1].context[:, L["wm_feature"]]).sum() > 0
+    L = context_layout(A)
+    assert np.abs(outs_full[-1].context[:, L["wm_action"]]).sum() > 0
 
 
 def test_ablation_no_pacc_and_no_umpr():

@@ -62,13 +62,13 @@ def test_overrides_flat_and_dotted():
 
 def test_config_diff_names_fields_and_ignores_runtime_ones():
     a = resolve(TrainConfig(preset="debug")).to_dict()
-    b = resolve(TrainConfig(preset="debug", steps=99, prefill=7, seed=0), {"world_model.rssm.deter": 16}).to_dict()
+    b = resolve(TrainConfig(preset="debug", steps=99, prefill=7, seed=0), {"agent.world_model.rssm.deter": 16}).to_dict()
     diff = config_diff(a, b)
     assert any(d.startswith("prefill (saved 200, now 7)") for d in diff)
     assert any(d.startswith("agent_config.world_model.rssm.deter") for d in diff)
     assert not any(d.startswith("steps") for d in diff)  # extending a run is allowed
     # The compute dtype is a runtime choice, like the device: a run may resume in bfloat16.
-    c = resolve(TrainConfig(preset="debug"), {"precision": "bfloat16"}).to_dict()
+    c = resolve(TrainConfig(preset="debug"), {"agent.precision": "bfloat16"}).to_dict()
     assert c["agent_config"]["precision"] == "bfloat16" and config_diff(a, c) == []
 
 
@@ -98,18 +98,18 @@ def test_intrinsic_scale_and_label_style_reach_the_affordance_observer():
     import gymnasium as gym
     import numpy as np
 
-    from cpp_mujoco.training.agents import _affordance_observer
+    from cpp_mujoco.training.agents import affordance_observer
 
     obs_space = gym.spaces.Dict({"rgb": gym.spaces.Box(0, 255, (64, 64, 3), np.uint8)})
     cfg = resolve(TrainConfig(preset="debug", agent="dreamerv3", intrinsic_scale=1.0,
                               affordance_labels="zoom"))
-    observer = _affordance_observer(cfg, obs_space, labels=False)
+    observer = affordance_observer(cfg, obs_space, labels=False)
     assert observer.pipe.intrinsic.scale == 1.0 and observer.pipe.intrinsic.kind == "gated"
-    potential = _affordance_observer(resolve(TrainConfig(preset="debug", agent="cpp", intrinsic_reward="potential")),
+    potential = affordance_observer(resolve(TrainConfig(preset="debug", agent="cpp", intrinsic_reward="potential")),
                                      obs_space, labels=True)
     assert potential.pipe.intrinsic.kind == "potential" and potential.pipe.intrinsic.gamma == 0.997
     assert set(observer.predictor.task_checkpoints) == {"MineIronOre-v0", "HarvestLog-v0"}
-    default = _affordance_observer(resolve(TrainConfig(preset="debug", agent="dreamerv3")), obs_space, labels=False)
+    default = affordance_observer(resolve(TrainConfig(preset="debug", agent="dreamerv3")), obs_space, labels=False)
     assert default.pipe.intrinsic.scale == 0.01 and set(default.predictor.task_checkpoints) == {"MineIronOre-v0"}
     with pytest.raises(ValueError, match="dmc tasks do not have"):
         resolve(TrainConfig(task="dmc/cartpole-swingup", preset="debug", affordance_labels="zoom"))
@@ -121,12 +121,10 @@ def test_intrinsic_scale_and_label_style_reach_the_affordance_observer():
 
 def test_pacc_modes_configure_the_cognition_stack():
     from cpp_mujoco.affordance.predictor import SCORE_RANGE
-    from cpp_mujoco.training.agents import cognition_config
-
-    paper = cognition_config(resolve(TrainConfig(preset="debug", agent="cpp")))
+    paper = resolve(TrainConfig(preset="debug", agent="cpp")).cognition_config()
     assert paper.score_range is None and paper.memory.progress_similarity == "max_cos"
-    cal = cognition_config(resolve(TrainConfig(preset="debug", agent="cpp_no_umpr", pacc="calibrated",
-                                               affordance_labels="zoom")))
+    cal = resolve(TrainConfig(preset="debug", agent="cpp_no_umpr", pacc="calibrated",
+                              affordance_labels="zoom")).cognition_config()
     assert cal.score_range == SCORE_RANGE["zoom"] and cal.memory.progress_similarity == "reward_weighted"
     assert not cal.regulator.modulate                       # the ablation switch is kept
     with pytest.raises(ValueError, match="valid: paper, calibrated"):
@@ -194,3 +192,56 @@ def test_exponents_without_a_dot_are_numbers():
         apply_override(cfg, agent, "steps", parse_value("2.5e0"))
     with pytest.raises(ValueError, match="expected a number"):
         apply_override(cfg, agent, "intrinsic_scale", parse_value("lots"))
+
+
+def test_ls_imagine_and_cpp_sections_are_run_config():
+    """Table 5 and LS-Imagine's settings are set from the command line, saved resolved, reach the
+    built agent and observers, and a changed value is named on resume."""
+    import gymnasium as gym
+    import numpy as np
+
+    from cpp_mujoco.training.agents import build
+
+    cfg, overrides = TrainConfig(preset="debug", agent="cpp"), {}
+    for key, value in (("ls_imagine.jump_threshold", 0.6), ("ls_imagine.zoomed_std", 1.5),
+                       ("cpp.phase.tau_explore", 0.3), ("cpp.phase.theta_base", [0.4, 0.5, 0.6]),
+                       ("cpp.regulator.lambda_u", 0.0), ("cpp.memory.retrieve_k", 3)):
+        apply_override(cfg, overrides, key, value)
+    r = resolve(cfg, overrides)
+    assert r.ls_imagine["jump_threshold"] == 0.6 and r.cpp["phase"]["theta_base"] == [0.4, 0.5, 0.6]
+    again = resolve(TrainConfig.from_dict(json.loads(json.dumps(r.to_dict()))))   # as resumed from config.json
+    assert again.to_dict() == r.to_dict()
+    cog = r.cognition_config()
+    assert cog.phase.tau_explore == 0.3 and cog.phase.theta_base == (0.4, 0.5, 0.6) and cog.regulator.lambda_u == 0.0
+    obs_space = gym.spaces.Dict({"rgb": gym.spaces.Box(0, 255, (16, 16, 3), np.uint8)})
+    built = build(r, obs_space, gym.spaces.Discrete(12))
+    assert built.agent.variant.ls.jump_threshold == 0.6
+    observer = built.observers[0]
+    assert observer.cog.phase[0].cfg.tau_explore == 0.3 and observer.cog.memory[0].cfg.retrieve_k == 3
+    assert observer.aff.pipe.labelers[0].zoomed_std == 1.5 and observer.aff.pipe.labelers[0].max_steps == 64
+    # Defaults: the UMPR rescaling of the run's affordance net, LS-Imagine's gate and cap.
+    from cpp_mujoco.affordance.predictor import SCORE_RANGE
+
+    d = resolve(TrainConfig(preset="debug", agent="cpp_no_umpr"))
+    assert d.cognition_config().regulator.score_range == SCORE_RANGE["reach"]
+    assert not d.cognition_config().regulator.modulate and d.ls_imagine["zoomed_std"] == 2.0
+    diff = config_diff(d.to_dict(), resolve(TrainConfig(preset="debug", agent="cpp_no_umpr"),
+                                            {"cpp.regulator.lambda_u": 0.3}).to_dict())
+    assert diff == ["cpp.regulator.lambda_u (saved 0.1, now 0.3)"]
+
+
+@pytest.mark.parametrize("agent,key,value,match", [
+    ("cpp", "cpp.phase.nope", 1, "valid at this level: .*tau_explore"),
+    ("cpp", "cpp.phase.theta_base", [0.5, 0.6], "expected a list of 3 values"),
+    ("cpp", "cpp.memory.progress_similarity", "mean", "valid: max_cos, reward_weighted"),
+    ("cpp", "cpp.regulator.uncertainty_norm", "log", "valid: zscore, ratio"),
+    ("cpp", "cpp.regulator.score_range", [0.2, 0.1], "floor < target"),
+    ("cpp", "ls_imagine.jump_threshold", "high", "expected a number"),
+    ("ls_imagine", "cpp.regulator.lambda_u", 0.0, "agent 'ls_imagine' has no such section"),
+    ("dreamerv3", "ls_imagine.jump_threshold", 0.6, "agent 'dreamerv3' has no such section"),
+])
+def test_bad_section_overrides_are_refused_with_the_reason(agent, key, value, match):
+    cfg, overrides = TrainConfig(preset="debug", agent=agent), {}
+    apply_override(cfg, overrides, key, value)
+    with pytest.raises(ValueError, match=match):
+        resolve(cfg, overrides)

@@ -142,3 +142,56 @@ def test_evaluation_runs_its_own_cognition_stack():
     assert (conds[0][:, 3:] == 0).all()              # an episode's first step: c = 0
     assert np.abs(conds[-1][:, 3:]).sum() > 0         # then the memory context of the eval stack
     assert pickle.dumps(obs.state_dict()) == before   # the run's cognitive state is untouched
+
+
+class _ConstantMaps:
+    """Predictor stub: the map of the t-th predicted frame is the constant scores[t] (its score)."""
+
+    def __init__(self, scores):
+        self.scores, self.t = scores, 0
+
+    def predict(self, rgb, task, **kwargs):
+        m = np.full((len(rgb), *rgb.shape[1:3]), self.scores[self.t], np.float32)
+        self.t += 1
+        return m
+
+    def predict_zoomed(self, rgb, task, current_maps=None, windows=None):
+        return np.zeros((len(rgb), *rgb.shape[1:3]), np.float32)
+
+
+def test_observer_writes_each_step_with_its_own_action_and_cognitive_reward():
+    """Eq. 7 through the training path: step t is committed at step t+1 with a_t (the action stored
+    with step t+1, which led there) and r^c_t = r_t + s_t of step t; UMPR's rescaled reward is its own."""
+    import types
+
+    from cpp_mujoco.cognition import CognitionConfig
+    from cpp_mujoco.training.affordance_observer import AffordanceObserver
+    from cpp_mujoco.training.cognition_observer import CognitionObserver
+
+    scores = [0.02, 0.05, 0.01, 0.08, 0.03]
+    rewards = [0.0, 0.0, 1.0, 0.0, 0.0]       # the reward that arrived with o_t
+    taken = [3, 7, 1, 10]                     # a_0..a_3
+    cfg = CognitionConfig.for_agent("cpp")
+    cfg.memory.tau_0, cfg.memory.tau_beta = -1.0, 1.0        # store every step in the episodic memory
+    cfg.regulator.score_range = (0.0, 0.1)
+    aff = AffordanceObserver("HarvestLog-v0", 1, (8, 8, 3), predictor=_ConstantMaps(scores))
+    obs = CognitionObserver(aff, 1, 4, 12, cfg)
+    rng = np.random.default_rng(0)
+    for t in range(len(scores)):
+        step = {"rgb": np.zeros((1, 8, 8, 3), np.uint8), "is_first": np.array([t == 0]),
+                "action": np.array([0 if t == 0 else taken[t - 1]]), "reward": np.array([rewards[t]], np.float32)}
+        obs.on_step(step, {})
+        obs.on_added(np.array([t]), step, {"embed": rng.normal(size=(1, 4)), "prior_reward": np.zeros(1),
+                                           "prior_recon": {"rgb": np.zeros((1, 8, 8, 3))}},
+                     types.SimpleNamespace(set=lambda *args: None))
+        if t == 2:   # UMPR saw its own r^c: r + clip(s / 0.1, 0, 1) = 1 + 0.1
+            assert obs.cog.regulator[0]._rewards[-1] == pytest.approx(1.1)
+    mem = obs.cog.memory[0]
+    n = len(taken)                            # step 4 is observed, its a_4 not yet known
+    want_rc = np.array(rewards[:n]) + np.array(scores[:n])
+    np.testing.assert_array_equal(mem.working.actions[:n].argmax(1), taken)
+    np.testing.assert_allclose(mem.working.rewards[:n], want_rc, atol=1e-7)
+    em = mem.episodic
+    assert em.size == n
+    np.testing.assert_array_equal(em.actions[:n].argmax(1), taken)
+    np.testing.assert_allclose(em.rewards[:n], want_rc, atol=1e-7)

@@ -4,6 +4,7 @@ import math
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
@@ -96,15 +97,91 @@ def test_delta_one_gives_G_zero():
     assert r.resolved == [Resolved(2, 1, 0.0, False)]
 
 
-def test_cap_resolves_with_max_steps():
+def test_cap_expires_the_label_after_max_steps():
     lab = JumpLabeler(gamma=0.5, max_steps=3)
     _warm(lab)
     _jump(lab, score=0.1, zoom_score=0.9)                       # index 2
     assert lab.push(score=0.2, concentration=0.1, reward=1.0).resolved == []   # index 3
     assert lab.push(score=0.2, concentration=0.1, reward=2.0).resolved == []   # index 4
     r = lab.push(score=0.2, concentration=0.1, reward=4.0)                     # index 5 = 2 + 3
-    # G over indices 3, 4: (1 + 0.5 * 2) / 1.5 = 1.333333
+    # capped: the target was never reached; the caller masks it (AffordanceObserver below)
     assert r.resolved == [Resolved(2, 3, pytest.approx(4 / 3), True)]
+    assert lab.pending == []
+
+
+# ------------------------------------------------------------------ CPP's decision (Eq. 12)
+def test_decision_replaces_the_zoom_rule_and_the_centre_test_but_not_the_gate():
+    lab = JumpLabeler()
+    lab.decision = True
+    assert lab.wants_zoom(0.0)                                  # no history, no concentration: zooms
+    res = lab.push(score=0.1, concentration=0.0, zoom_score=0.2, centred=False)
+    assert res.zoom and res.is_zoomed and res.jump              # s std 0: 0.2 >= 0.1; centre not asked
+    assert lab.decision is None                                 # consumed by one push
+    lab.push(score=0.3, concentration=0.0)                      # s history [0.1, 0.3]: std 0.1
+    lab.decision = True
+    res = lab.push(score=0.2, concentration=0.0, zoom_score=0.39, centred=True)
+    assert res.zoom and not res.is_zoomed and not res.jump      # 0.39 < 0.2 + 2 * 0.1: gated
+    lab.decision = True
+    res = lab.push(score=0.2, concentration=0.0, zoom_score=0.41)
+    assert res.jump and lab.pending == [3]                      # index 0 resolved at index 1 (0.3 > 0.2)
+    lab.decision = False
+    assert not lab.wants_zoom(100.0)                            # False: no zoom, whatever the concentration
+    res = lab.push(score=0.2, concentration=100.0)
+    assert not res.zoom and not res.jump
+
+
+def test_decision_without_gate_is_the_jump():
+    lab = JumpLabeler(zoomed_std=None)
+    lab.push(score=0.1, concentration=0.0)
+    lab.push(score=0.3, concentration=0.0)
+    lab.decision = True
+    res = lab.push(score=0.2, concentration=0.0, zoom_score=0.0)   # a zoom that shows less: still a jump
+    assert res.zoom and res.is_zoomed and res.jump
+
+
+class _ConstantMaps:
+    """Predictor stub: frame t's map is the constant scores[t] (score = that value), zoomed maps zoom[t]."""
+
+    def __init__(self, scores, zoom):
+        self.scores, self.zoom, self.t = scores, zoom, 0
+
+    def predict(self, rgb, task):
+        m = np.full((len(rgb), *rgb.shape[1:3]), self.scores[self.t], np.float32)
+        self.t += 1
+        return m
+
+    def predict_zoomed(self, rgb, task, current_maps=None, windows=None):
+        return np.full((len(rgb), *rgb.shape[1:3]), self.zoom[self.t - 1], np.float32)
+
+
+class _Replay:
+    def __init__(self, n):
+        self.data = {k: np.zeros(n, np.float32) for k in ("delta", "long_return", "long_mask")}
+
+    def set(self, key, flat, value):
+        self.data[key][flat] = value
+
+
+def test_observer_writes_reached_labels_and_masks_expired_ones():
+    from cpp_mujoco.training.affordance_observer import AffordanceObserver
+
+    # Jump at t=2 (target 0.5) is reached at t=4; jump at t=5 (target 0.95) expires at t=8 unreached.
+    scores = [0.1, 0.1, 0.1, 0.2, 0.6, 0.1, 0.2, 0.2, 0.2, 0.2]
+    zoom = [0.0, 0.0, 0.5, 0.0, 0.0, 0.95, 0.0, 0.0, 0.0, 0.0]
+    obs = AffordanceObserver("HarvestLog-v0", 1, (8, 8, 3), predictor=_ConstantMaps(scores, zoom), max_steps=3)
+    replay = _Replay(len(scores))
+    stored = []
+    for t in range(len(scores)):
+        obs.pipe.labelers[0].decision = t in (2, 5)
+        step = {"rgb": np.full((1, 8, 8, 3), 128, np.uint8), "is_first": np.array([t == 0]),
+                "reward": np.zeros(1, np.float32)}
+        stored.append(obs.on_step(step, {}))
+        obs.on_added(np.array([t]), step, None, replay)
+    assert [int(f["jump"][0]) for f in stored] == [0, 0, 1, 0, 0, 1, 0, 0, 0, 0]
+    np.testing.assert_array_equal(replay.data["long_mask"], [0, 0, 1, 0, 0, 0, 0, 0, 0, 0])
+    assert replay.data["delta"][2] == 2 and replay.data["delta"][5] == 0   # expired: Δ stays unset
+    m = obs.metrics()
+    assert m["affordance/resolved"] == 1 and m["affordance/capped"] == 1 and m["affordance/delta_mean"] == 2
 
 
 def test_overlapping_jumps_resolve_independently():

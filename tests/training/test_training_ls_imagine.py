@@ -7,7 +7,7 @@ import numpy as np
 
 from cpp_mujoco.training import checkpoint as ckpt
 
-# 120-step episodes: longer than the 64-step Δ cap, so pending jumps resolve (at least capped).
+# 120-step episodes: longer than the 64-step Δ cap, so a jump can resolve or expire inside its episode.
 STEPS, PREFILL, EPISODE = 300, 80, 120
 
 
@@ -39,9 +39,13 @@ def test_ls_imagine_run(tmp_path):
     jump, long_mask, delta, G = d["jump"], d["long_mask"], d["delta"], d["long_return"]
     assert set(np.unique(jump)) <= {0.0, 1.0} and (d["jump_mask"] == 1).all()
     assert set(np.unique(long_mask)) <= {0.0, 1.0}
-    # Resolved labels exist, only on jump steps, with Δ in [1, 64] and finite G.
+    # Every jump is accounted for: resolved (long_mask 1), expired after the cap or pending at its
+    # episode's end (both masked), or still pending when the run stopped. Resolved labels are jump
+    # steps with Δ in [1, 64] and finite G.
     resolved = long_mask == 1
-    assert resolved.sum() >= 1, (jump.sum(), resolved.sum())
+    logged = {k: sum(r[f"affordance/{k}"] for r in train) for k in ("resolved", "capped", "unresolved")}
+    assert jump.sum() >= 1 and resolved.sum() == logged["resolved"], (jump.sum(), logged)
+    assert jump.sum() >= sum(logged.values())
     assert (jump[resolved] == 1).all()
     assert (delta[resolved] >= 1).all() and (delta[resolved] <= 64).all() and np.isfinite(G[resolved]).all()
     # Masked where unresolved: Δ and G keep their 0 placeholder.
@@ -51,11 +55,6 @@ def test_ls_imagine_run(tmp_path):
     for t in np.flatnonzero(resolved):
         k = int(delta[t])
         assert not any(t < s <= t + k for s in starts if t + k < n or s < n), (t, k, starts)
-    # ... and a jump whose episode ended (or the run ended) within the cap is still masked.
-    for t in np.flatnonzero((jump == 1) & ~resolved):
-        later = starts[starts > t]
-        end = later[0] if len(later) else n
-        assert end - t <= 64, (t, end)
     # The zoomed pair is stored wherever the long-term branch trains.
     assert all(d["zoom_rgb"][t].max() > 0 for t in np.flatnonzero(resolved))
     # Intrinsic reward: non-negative, 0 on an episode's first step.
