@@ -411,18 +411,20 @@ def regulation_summary(r: dict) -> dict:
         return {"n": int(x.size), "mean": float(x.mean()), "std": float(x.std()),
                 **{f"q{int(q * 100):02d}": float(np.quantile(x, q)) for q in (0.05, 0.5, 0.95)}}
 
-    base = np.array([0.5, 0.6, 0.7])[rec["phase"]]
+    base = np.array([0.5, 0.6, 0.7])[rec["phase"]]   # θ_base(φ_t), Table 5
+    rel = th - base
     lab = dict(r["labels"])
     d = r["reached_delta"]
     done = lab["reached"] + lab["expired"]
     hist = {f"{lo}" if lo == hi else f"{lo}-{hi}": int(((d >= lo) & (d <= hi)).sum()) for lo, hi in DELTA_BINS}
     hist["64 (expired)"] = lab["expired"]
-    corr = float(np.corrcoef(th, u)[0, 1]) if th.std() > 0 and u.std() > 0 else None
+    corr = float(np.corrcoef(rel, u)[0, 1]) if rel.std() > 0 and u.std() > 0 else None
     return {"steps": int(th.size), "theta": stats(th),
             "theta_by_gt": [stats(th[rec["phase_gt"] == i]) for i in range(3)],
             "theta_by_pacc": [stats(th[rec["phase"] == i]) for i in range(3)],
-            "theta_at_floor_frac": float(np.mean(np.isclose(th, base - 0.25, atol=1e-3))),
-            "theta_minus_base": stats(th - base), "uncertainty": stats(u), "corr_theta_U": corr,
+            # pinned: T = -0.1 and S = 0.15, so θ = θ_base - 0.25 up to the U term
+            "theta_pinned_frac": float(np.mean(np.isclose(rec["trend"], -0.1) & np.isclose(rec["stagnation"], 0.15))),
+            "theta_minus_base": stats(rel), "uncertainty": stats(u), "corr_theta_minus_base_U": corr,
             "trend_frac": {str(v): float(np.mean(np.isclose(rec["trend"], v))) for v in (-0.1, 0.0, 0.1)},
             "stagnation_saturated_frac": float(np.mean(np.isclose(rec["stagnation"], 0.15))),
             "u_term": stats(rec["u_term"]), "decision_rate": float(rec["decision"].mean()),
@@ -483,15 +485,15 @@ def write_regulation_md(rep: dict, path: Path) -> None:
          "λ_U = 0.1, LS-Imagine's 2σ gate; expired labels masked).", "",
          f"Wall time {rep['wall_s']:.0f} s, torch 1 thread.", "",
          "## θ_t", "", "mean ± std (q05/q50/q95)", "",
-         "| task | rules | all steps | phase_gt explore | phase_gt approach | phase_gt complete | at floor θ_base − 0.25 | corr(θ, U) | T = −0.1 / 0 / +0.1 | S saturated | U |",
-         "|---|---|---|---|---|---|---|---|---|---|---|"]
+         "| task | rules | all steps | phase_gt explore | phase_gt approach | phase_gt complete | pinned at θ_base − 0.25 (T = −0.1, S = 0.15) | T = −0.1 / 0 / +0.1 | S saturated | U term q05/q95 | corr(θ − θ_base, U) | U |",
+         "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for t, by in S.items():
         for rule, d in by.items():
-            tf = d["trend_frac"]
-            c = "-" if d["corr_theta_U"] is None else f"{d['corr_theta_U']:+.2f}"
+            tf, ut = d["trend_frac"], d["u_term"]
+            c = "-" if d["corr_theta_minus_base_U"] is None else f"{d['corr_theta_minus_base_U']:+.2f}"
             L.append(f"| {t} | {rule} | {f2(d['theta'])} | " + " | ".join(f2(x) for x in d["theta_by_gt"]) +
-                     f" | {d['theta_at_floor_frac']:.2f} | {c} | {tf['-0.1']:.2f} / {tf['0.0']:.2f} / {tf['0.1']:.2f} | "
-                     f"{d['stagnation_saturated_frac']:.2f} | {f2(d['uncertainty'])} |")
+                     f" | {d['theta_pinned_frac']:.2f} | {tf['-0.1']:.2f} / {tf['0.0']:.2f} / {tf['0.1']:.2f} | "
+                     f"{d['stagnation_saturated_frac']:.2f} | {ut['q05']:+.3f} / {ut['q95']:+.3f} | {c} | {f2(d['uncertainty'])} |")
     L += ["", "θ_t by the PACC phase the agent was in (explore / approach / complete):", "",
           "| task | rules | explore | approach | complete |", "|---|---|---|---|---|"]
     for t, by in S.items():
