@@ -12,7 +12,8 @@ Schedule, all in env steps (summed over envs):
     (train_ratio = replayed steps per env step, DreamerV3's definition);
   - every `log_every` metrics are written, every `eval_every` an evaluation on held-out seeds runs,
     every `video_every` an open-loop prediction PNG is saved, every `checkpoint_every` a checkpoint.
-At the end: a final checkpoint and an evaluation written to <logdir>/eval.json.
+At the end: a final checkpoint and an evaluation written to <logdir>/eval.json. Ctrl-C (SIGINT)
+finishes the current step, writes a checkpoint and stops (`Interrupt`); a second one stops at once.
 
 Resume: if <logdir> holds a checkpoint, the run continues from it (refusing an incompatible
 config, naming the differing fields). Env episodes in progress at the checkpoint are not
@@ -25,6 +26,8 @@ from __future__ import annotations
 import json
 import math
 import random
+import signal
+import threading
 import time
 from pathlib import Path
 from typing import Any, Callable
@@ -70,6 +73,31 @@ def replay_spec(obs_space: gym.spaces.Dict, observers: list) -> dict:
     return spec
 
 
+class Interrupt:
+    """SIGINT during training, deferred to a step boundary: the loop finishes the step it is in,
+    writes a checkpoint and stops, so an interrupt never loses more than one step (a second SIGINT
+    stops at once). Installed only in the main thread, the one signal handlers run in."""
+
+    def __init__(self):
+        self.requested = False
+        self._previous = None
+
+    def __enter__(self) -> "Interrupt":
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def _handle(self, signum, frame) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+
+    def __exit__(self, *exc) -> None:
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+            self._previous = None
+
+
 class Trainer:
     def __init__(self, cfg: TrainConfig, env_fns: Callable[[list[int] | None], list] | None = None,
                  build_agent: Callable | None = None, make_eval_env: Callable[[], gym.Env] | None = None,
@@ -85,6 +113,7 @@ class Trainer:
         self.checkpoint_path = checkpoint
         self.counters = {k: 0 for k in COUNTERS}
         self.rng = np.random.default_rng(cfg.seed)
+        self.interrupt = Interrupt()
 
     # -- setup --------------------------------------------------------------------------------
     def _find_resume(self) -> Path | None:
@@ -228,7 +257,8 @@ class Trainer:
     def run(self) -> dict[str, Any]:
         self.setup()
         try:
-            return self._run()
+            with self.interrupt:
+                return self._run()
         finally:
             self.close()
 
@@ -302,6 +332,11 @@ class Trainer:
             if _due(cfg.checkpoint_every, now, before):
                 self.save_checkpoint()
                 last_ckpt_step = now
+            if self.interrupt.requested:
+                if last_ckpt_step != now:
+                    self.save_checkpoint()
+                self.logger.message(f"interrupted: checkpoint written at env step {now}")
+                raise KeyboardInterrupt
         # End of run: final checkpoint and evaluation (eval.json).
         if last_ckpt_step != c["env_steps"]:
             self.save_checkpoint()

@@ -73,3 +73,39 @@ def test_sigkill_then_resume(tmp_path):
     assert rows[len(kept)]["kind"] == "resume" and rows[len(kept)]["step"] == at
     train_steps = [r["step"] for r in rows if r["kind"] == "train"]
     assert train_steps == list(range(40, STEPS + 1, 40))
+
+
+def test_sigint_writes_a_checkpoint_then_resume(tmp_path):
+    """Ctrl-C before the first periodic checkpoint: the run finishes its step, checkpoints where it
+    stopped and exits 130; the same command resumes from there."""
+    logdir = tmp_path / "run"
+    args = train_args(logdir, steps=STEPS, extra=["--checkpoint-every", "0", "--eval-every", "0"])
+    proc = popen(args)
+    try:
+        deadline = time.time() + 240
+        while time.time() < deadline:   # wait for training updates (past prefill), no checkpoint yet
+            rows = (logdir / "metrics.jsonl").read_text().splitlines() if (logdir / "metrics.jsonl").exists() else []
+            if any(json.loads(r)["step"] >= 120 for r in rows if r.strip().endswith("}")):
+                break
+            assert proc.poll() is None, proc.stdout.read()
+            time.sleep(0.2)
+        else:
+            raise AssertionError("no training progress in time")
+        assert ckpt.latest(logdir / "checkpoints") is None
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 130, out
+    manifest, state, replay = ckpt.load(ckpt.latest(logdir / "checkpoints"))
+    at = manifest["step"]
+    assert f"interrupted: checkpoint written at env step {at}" in out
+    assert 120 <= at < STEPS and state["counters"]["env_steps"] == at == int(replay["total"])
+    assert state["counters"]["updates"] == (at - PREFILL) * RATIO // BATCH
+    result = cli(train_args(logdir, steps=at + 40, extra=["--checkpoint-every", "0", "--eval-every", "0"]))
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert f"resumed from {logdir / 'checkpoints' / f'ckpt-{at:09d}'} at env step {at}" in result.stdout + result.stderr
+    fmanifest, fstate, _ = ckpt.load(ckpt.latest(logdir / "checkpoints"))
+    assert fmanifest["step"] == fstate["counters"]["env_steps"] == at + 40
