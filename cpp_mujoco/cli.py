@@ -133,7 +133,7 @@ def _eval(args) -> None:
 
     for run in args.runs:
         report = evaluate_run(run, episodes=args.episodes, parallel=args.parallel, checkpoint=args.checkpoint,
-                              mode=args.mode, task_defaults=args.task_defaults, split=args.seeds)
+                              mode=args.mode, task_defaults=args.task_defaults, split=args.seeds, progress=True)
         print(f"{run}: {report['task']} {report['agent']} seed {report['seed']} @ {report['env_steps']} steps "
               f"({args.mode}): success {report['success_rate']:.1f}%, steps to first success "
               f"{report['steps_to_success']:.1f}, return {report['return']:.2f} over {report['episodes']} episodes "

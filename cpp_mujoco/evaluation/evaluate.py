@@ -35,8 +35,8 @@ def evaluation_step(agent, evaluators: list, step: dict[str, np.ndarray], obs_ke
 
 
 def run_episodes(agent, env_fn: Callable[[], gym.Env], seeds: list[int], parallel: int = 8,
-                 mode: str = "mode", observers: list | None = None, envs: list[gym.Env] | None = None
-                 ) -> list[dict[str, Any]]:
+                 mode: str = "mode", observers: list | None = None, envs: list[gym.Env] | None = None,
+                 progress: bool = False) -> list[dict[str, Any]]:
     """Play one episode per seed with `agent.policy(..., mode=mode)`, `parallel` envs batched
     through the policy. Returns per-episode dicts (seed, success, steps, steps_to_success, return;
     for envs that report ``info["target_distance"]``, also start_distance and closest_distance: m
@@ -47,7 +47,8 @@ def run_episodes(agent, env_fn: Callable[[], gym.Env], seeds: list[int], paralle
     Pass `envs` to reuse already-built envs (their count sets the parallelism). `observers` are
     the run's; the episodes use their evaluators (`Observer.evaluator`), which leave them untouched.
     Evaluators see `step["active"]` (B,): False for a slot whose seeds ran out (it repeats a
-    placeholder observation until the last episode ends)."""
+    placeholder observation until the last episode ends). `progress`: a progress bar on stderr
+    (episodes done, their success rate, env steps/s)."""
     from cpp_mujoco.training.envs import max_steps
 
     own = envs is None
@@ -67,6 +68,12 @@ def run_episodes(agent, env_fn: Callable[[], gym.Env], seeds: list[int], paralle
     taken = np.zeros((n, envs[0].action_space.n), np.int64)      # actions taken in the episode
     in_reach = np.zeros_like(taken)                                  # ... of them with a target in reach
     evaluators = [o.evaluator(n) for o in observers or []]
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(seeds), unit="episode", desc="eval", leave=False, dynamic_ncols=True, mininterval=1.0)
+    t0, steps_played = time.time(), 0
 
     def start(i: int) -> None:
         if queue:
@@ -110,7 +117,18 @@ def run_episodes(agent, env_fn: Callable[[], gym.Env], seeds: list[int], paralle
                 if not np.isnan(start_distance[i]):
                     results[-1].update(start_distance=float(start_distance[i]), closest_distance=float(closest[i]),
                                        actions=taken[i].tolist(), in_reach_actions=in_reach[i].tolist())
+                if bar is not None:
+                    bar.update(1)
                 start(i)
+            steps_played += 1
+        if bar is not None:   # episodes take minutes: the steps/s shows it is moving before one ends
+            wins = sum(e["success"] for e in results)
+            rate = f"{100 * wins / len(results):.0f}%" if results else "-"
+            bar.set_postfix_str(f"success={rate} steps={steps_played} "
+                                f"sps={steps_played / max(time.time() - t0, 1e-9):.0f}", refresh=False)
+            bar.update(0)
+    if bar is not None:
+        bar.close()
     if own:
         for env in envs:
             env.close()
@@ -157,7 +175,7 @@ def eval_path(run: str | Path, mode: str = "mode", task_defaults: bool = False, 
 
 def evaluate_run(run: str | Path, episodes: int = 100, parallel: int = 8, checkpoint: str | None = None,
                  out: str | Path | None = None, mode: str = "mode", task_defaults: bool = False,
-                 split: str = "test") -> dict[str, Any]:
+                 split: str = "test", progress: bool = False) -> dict[str, Any]:
     """Evaluate a run directory's latest (verified) checkpoint with the actor's `mode` (the
     paper's protocol) or its samples (`mode="sample"`, the training-time behaviour). Writes
     <run>/eval.json, or <run>/eval-sample.json for samples, so tables keep reading the protocol's.
@@ -185,7 +203,8 @@ def evaluate_run(run: str | Path, episodes: int = 100, parallel: int = 8, checkp
         cfg.spawn_distance, cfg.max_episode_steps = None, None
     torch.manual_seed(0)
     t0 = time.time()
-    results = run_episodes(built.agent, lambda: make_task_env(cfg), seeds, parallel, mode, built.observers)
+    results = run_episodes(built.agent, lambda: make_task_env(cfg), seeds, parallel, mode, built.observers,
+                           progress=progress)
     env = make_task_env(cfg)
     limit = max_steps(env)
     env.close()

@@ -230,7 +230,7 @@ class Trainer:
             self._eval_envs = [self.make_eval_env() for _ in range(max(1, min(episodes, 4)))]
         torch_state = torch.get_rng_state()
         results = run_episodes(self.agent, self.make_eval_env, eval_seeds(episodes), mode="mode",
-                               observers=self.observers, envs=self._eval_envs)
+                               observers=self.observers, envs=self._eval_envs, progress=self.cfg.progress)
         torch.set_rng_state(torch_state)  # evaluation does not perturb training's RNG stream
         return {"summary": summarize(results), "per_episode": results}
 

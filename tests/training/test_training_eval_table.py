@@ -20,6 +20,7 @@ def test_eval_and_table(tiny_run, run_copy, tmp_path):
     assert ev["episodes"] == 3 and [r["seed"] for r in ev["per_episode"]] == [2 ** 31 + k for k in range(3)]
     assert ev["env_steps"] == 240 and ev["checkpoint"].endswith("ckpt-000000240")
     assert "success" in result.stdout and "steps to first success" in result.stdout
+    assert "eval:" in result.stderr and "episode" in result.stderr and "sps=" in result.stderr   # its progress bar
     protocol = (run0 / "eval.json").read_text()
     result = cli(["eval", str(run0), "--episodes", "2", "--parallel", "2", "--mode", "sample"])
     assert result.returncode == 0, result.stdout + result.stderr
