@@ -1,6 +1,10 @@
 """Run logging: metrics.jsonl (one JSON object per line, always with "step"), TensorBoard scalars
 and images, and a tqdm progress bar (env steps/s, updates/s, episodes, recent success, ETA).
 
+The ETA is the remaining steps at the average rate since the prefill ended (evaluations
+included): prefill steps run at the env's speed, 30x faster than training ones, so tqdm's own
+estimate from them was off by about that much.
+
 On resume `Logger(..., resume_step=s)` drops metrics.jsonl lines after step s (they belong to
 the lost part of the killed run) and TensorBoard purges events after s (`purge_step`).
 """
@@ -36,8 +40,10 @@ def truncate_jsonl(path: Path, step: int) -> None:
 
 class Logger:
     def __init__(self, logdir: str | Path, total_steps: int, start_step: int = 0, resume_step: int | None = None,
-                 progress: bool = True, tensorboard: bool = True):
+                 progress: bool = True, tensorboard: bool = True, prefill: int = 0):
         self.logdir = Path(logdir)
+        self.total_steps, self.prefill = int(total_steps), int(prefill)
+        self._trained_from: tuple[float, int] | None = None   # (time, step) where training steps began
         self.logdir.mkdir(parents=True, exist_ok=True)
         self.jsonl_path = self.logdir / "metrics.jsonl"
         if resume_step is not None:
@@ -55,7 +61,7 @@ class Logger:
             from tqdm import tqdm
 
             self.bar = tqdm(total=total_steps, initial=start_step, unit="step", dynamic_ncols=True,
-                            mininterval=1.0, smoothing=0.05)
+                            mininterval=1.0, bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}{postfix}]")
         self.recent = collections.deque(maxlen=20)  # recent training episodes' success
         self.episodes = 0
         self._t0, self._step0, self._upd0 = time.time(), start_step, None
@@ -80,6 +86,18 @@ class Logger:
         self.episodes += 1
         self.recent.append(float(success))
 
+    def eta(self, step: int, now: float) -> float | None:
+        """Seconds to `total_steps` at the average rate since the prefill ended; None before any
+        training step has been timed."""
+        if step < self.prefill:
+            return None
+        if self._trained_from is None:
+            self._trained_from = (now, step)
+        t0, s0 = self._trained_from
+        if step <= s0 or now <= t0:
+            return None
+        return (self.total_steps - step) * (now - t0) / (step - s0)
+
     def progress(self, step: int, updates: int) -> dict[str, float]:
         """Update the bar; returns the current rates (since the last call)."""
         now = time.time()
@@ -92,8 +110,10 @@ class Logger:
         if self.bar is not None:
             self.bar.n = step
             success = f"{100 * np.mean(self.recent):.0f}%" if self.recent else "-"
+            eta = self.eta(step, now)
+            eta = "after prefill" if eta is None else self.bar.format_interval(eta)
             self.bar.set_postfix_str(f"sps={self.rates['env_sps']:.0f} ups={self.rates['updates_per_s']:.2f} "
-                                     f"eps={self.episodes} success={success} upd={updates}", refresh=False)
+                                     f"eps={self.episodes} success={success} upd={updates} eta={eta}", refresh=False)
             self.bar.update(0)
         return self.rates
 

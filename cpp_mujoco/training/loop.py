@@ -203,7 +203,8 @@ class Trainer:
             ckpt.set_rng_state(state["rng"])
             self.resumed_from = str(resume)
         self.logger = Logger(self.logdir, cfg.steps, self.counters["env_steps"],
-                             resume_step=self.counters["env_steps"] if loaded else None, progress=cfg.progress)
+                             resume_step=self.counters["env_steps"] if loaded else None, progress=cfg.progress,
+                             prefill=cfg.prefill)
         if loaded:
             self.logger.episodes = self.counters["episodes"]
             self.logger.message(f"resumed from {resume} at env step {self.counters['env_steps']}, "

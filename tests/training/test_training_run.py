@@ -83,3 +83,18 @@ def test_training_successes_count_episodes_not_rows_and_drop_undone_rows(tmp_pat
     assert training_successes(path) == {"training_episodes": 9, "training_successes": 1 + 2 + 0 + 1}
     path.write_text(json.dumps(train(500, 0)) + "\n")
     assert training_successes(path) == {}
+
+
+def test_eta_uses_the_rate_after_prefill(tmp_path):
+    """Prefill steps (random actions, no updates) run far faster than training steps; the ETA
+    times only the latter."""
+    import pytest
+
+    from cpp_mujoco.training.logging import Logger
+
+    log = Logger(tmp_path, total_steps=1000, progress=False, tensorboard=False, prefill=100)
+    assert log.eta(50, 10.0) is None                          # prefill says nothing of training's speed
+    assert log.eta(100, 20.0) is None                         # the first training step starts the clock
+    assert log.eta(200, 70.0) == pytest.approx(800 / 2.0)     # 100 steps in 50 s: 2 steps/s
+    assert log.eta(600, 170.0) == pytest.approx(400 / (500 / 150))
+    log.close()
