@@ -148,8 +148,11 @@ def _table(args) -> None:
 
 
 def _view(args) -> None:
+    from cpp_mujoco.envs.registration import get_spec
     from cpp_mujoco.viewer import POLICY_NAMES, serve
 
+    if args.task is not None:
+        get_spec(args.task)   # an unknown task is refused before the server starts
     if args.policy in POLICY_NAMES:
         serve(task=args.task or DEFAULT_TASK, policy=args.policy, seed=args.seed, port=args.port)
         return
@@ -183,8 +186,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("train", help="train an agent (resumes when the logdir holds a checkpoint)",
                        description="Train an agent. Every TrainConfig field can be set with a flat flag "
-                       "below or with --set KEY=VALUE (agent.<path> for the agent core, e.g. "
-                       "--set agent.world_model.rssm.deter=128). Rerunning with the same logdir resumes.")
+                       "below or with --set KEY=VALUE; a dotted key sets a config section: agent.<path> the "
+                       "agent core (--set agent.world_model.rssm.deter=128), ls_imagine.<field> LS-Imagine "
+                       "(--set ls_imagine.jump_threshold=0.6), cpp.<module>.<field> CPP's cognition, Table 5 "
+                       "included (--set cpp.phase.tau_explore=0.4). Rerunning with the same logdir resumes; "
+                       "Ctrl-C writes a checkpoint first.")
     for flag, name, typ, help_ in TRAIN_FLAGS:
         p.add_argument(flag, dest=name, type=typ, default=None, help=help_)
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override any config field (repeatable)")

@@ -245,3 +245,9 @@ def test_bad_section_overrides_are_refused_with_the_reason(agent, key, value, ma
     apply_override(cfg, overrides, key, value)
     with pytest.raises(ValueError, match=match):
         resolve(cfg, overrides)
+
+
+def test_view_refuses_an_unknown_task_before_serving(capsys):
+    rc, out, err = run_cli(capsys, "view", "--task", "Nope-v0")
+    assert rc == 2 and "valid tasks: cpp_mujoco/HarvestLog-v0" in err
+    assert "http://" not in out + err                       # no server banner came first
