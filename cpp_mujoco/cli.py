@@ -53,18 +53,23 @@ def _bench(args) -> None:
         from cpp_mujoco.evaluation.env_speed import bench_env, markdown
 
         rows = bench_env(args.tasks or None, steps=args.steps)
+        command = "cpp-mujoco bench env" + (f" --steps {args.steps}" if args.steps != 2000 else "") + \
+            (f" --out {args.out}" if args.out else "")
+        table = markdown(rows, command)
+        if not args.out:   # the committed results change only when asked
+            print(table)
+            return
         out = Path(args.out)
         out.parent.mkdir(parents=True, exist_ok=True)
         out.with_suffix(".json").write_text(json.dumps(rows, indent=2))
-        command = "cpp-mujoco bench env" + (f" --steps {args.steps}" if args.steps != 2000 else "")
-        out.with_suffix(".md").write_text(markdown(rows, command))
+        out.with_suffix(".md").write_text(table)
         print(f"wrote {out.with_suffix('.json')} and {out.with_suffix('.md')}")
 
 
 # Flat flags of `train`: (flag, TrainConfig field, type, help).
 TRAIN_FLAGS = [
     ("--task", "task", str, "cpp_mujoco task (HarvestLog-v0, ...) or dmc/<domain>-<task>"),
-    ("--agent", "agent", str, "dreamerv3 (later: ls_imagine, cpp, cpp_no_pacc, cpp_no_dmis, cpp_no_umpr)"),
+    ("--agent", "agent", str, "cpp (default) | cpp_no_pacc | cpp_no_dmis | cpp_no_umpr | ls_imagine | dreamerv3"),
     ("--preset", "preset", str, "debug | cpu | paper | auto (cpu on CPU, paper on CUDA)"),
     ("--steps", "steps", int, "env steps in total"),
     ("--seed", "seed", int, "run seed"),
@@ -244,11 +249,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--port", type=int, default=8080)
     p.set_defaults(fn=_view)
 
-    p = sub.add_parser("bench", help="benchmarks whose results are committed in benchmarks/results")
+    p = sub.add_parser("bench", help="benchmarks (print a table; --out writes its JSON and Markdown)")
     p.add_argument("what", choices=["env"])
     p.add_argument("--tasks", nargs="*", default=[])
     p.add_argument("--steps", type=int, default=2000)
-    p.add_argument("--out", default="benchmarks/results/env_speed")
+    p.add_argument("--out", default=None, help="write OUT.json and OUT.md (the committed ones: "
+                                               "benchmarks/results/env_speed)")
     p.set_defaults(fn=_bench)
 
     from cpp_mujoco.affordance import cli as affordance_cli  # collect | train | eval
