@@ -176,7 +176,9 @@ def _view(args) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="cpp-mujoco", description=__doc__)
+    parser = argparse.ArgumentParser(
+        prog="cpp-mujoco", description="The open-world MuJoCo foraging benchmark and its agents (DreamerV3, "
+        "LS-Imagine, CPP): list tasks, roll out scripted policies, train, evaluate, tabulate, view, benchmark.")
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("tasks", help="list the tasks with their prompts and max steps")
