@@ -2,11 +2,14 @@
 bfloat16 (AgentConfig.precision).
 
     python benchmarks/agent_update.py [--presets cpu paper] [--precisions float32 bfloat16] [--threads 2]
+                                      [--agents dreamerv3 ls_imagine cpp] [--no-compile]
                                       [--out benchmarks/results] [--name agent_update]
 
 Each case runs in its own process (so a crash, a compile failure or running out of memory is
 recorded instead of ending the benchmark) on random data of the forager's spaces: rgb 64x64x3,
-inventory (8,), Discrete(12), batch batch_size x batch_length of the preset. The first
+inventory (8,), Discrete(12), batch batch_size x batch_length of the preset, with the batch keys
+each agent trains on (ls_imagine: affordance map, zoomed pair, jump labels on 30 % of the steps;
+cpp: also φ, the memory context and θ). `--agents` defaults to dreamerv3, the core. The first
 `warmup` updates (which include compilation) are timed separately from the next `updates`.
 Writes <name>.json and <name>.md.
 """
@@ -26,27 +29,61 @@ from pathlib import Path
 CASES = {"cpu": (2, 5), "paper": (1, 1)}  # preset -> (warmup, timed updates)
 
 
-def run_case(preset_name: str, compile_: bool, precision: str, warmup: int, updates: int, threads: int) -> dict:
+def build_agent(agent_name: str, obs_space, act_space, cfg):
+    from cpp_mujoco.agent import Agent, make_agent, make_cpp_agent
+
+    if agent_name == "dreamerv3":
+        return Agent(obs_space, act_space, cfg)
+    if agent_name == "ls_imagine":
+        return make_agent("ls_imagine", obs_space, act_space, cfg)
+    return make_cpp_agent(agent_name, obs_space, act_space, cfg)
+
+
+def make_batch(agent_name: str, agent, b: int, t: int, rng) -> dict:
+    """Random data with the keys `agent_name` trains on (module docstring)."""
+    import numpy as np
+
+    batch = {"rgb": rng.integers(0, 256, (b, t, 64, 64, 3), dtype=np.uint8),
+             "inventory": rng.random((b, t, 8), dtype=np.float32), "action": rng.integers(0, 12, (b, t)),
+             "reward": rng.random((b, t), dtype=np.float32), "is_first": np.zeros((b, t), bool),
+             "is_terminal": np.zeros((b, t), bool)}
+    batch["is_first"][:, 0] = True
+    if agent_name == "dreamerv3":
+        return batch
+    jump = (rng.random((b, t)) < 0.3).astype(np.float32)
+    batch.update(affordance=rng.integers(0, 256, (b, t, 64, 64, 1), dtype=np.uint8),
+                 zoom_rgb=rng.integers(0, 256, (b, t, 64, 64, 3), dtype=np.uint8),
+                 zoom_affordance=rng.integers(0, 256, (b, t, 64, 64, 1), dtype=np.uint8),
+                 jump=jump, jump_mask=np.ones((b, t), np.float32), long_mask=jump.copy(),
+                 delta=rng.integers(1, 30, (b, t)).astype(np.float32), long_return=rng.random((b, t), dtype=np.float32),
+                 intrinsic=0.01 * rng.random((b, t), dtype=np.float32))
+    if agent_name != "ls_imagine":
+        cond = agent.config.behavior.cond_dim   # [φ, c]: 3 + the memory context's size
+        batch.update(wm_cond=np.eye(3, dtype=np.float32)[rng.integers(0, 3, (b, t))],
+                     ac_cond=rng.random((b, t, cond), dtype=np.float32),
+                     theta=rng.uniform(0.25, 0.8, (b, t)).astype(np.float32),
+                     entropy_scale=np.ones((b, t), np.float32))
+    return batch
+
+
+def run_case(preset_name: str, compile_: bool, precision: str, warmup: int, updates: int, threads: int,
+             agent_name: str = "dreamerv3") -> dict:
     import dataclasses
 
     import gymnasium as gym
     import numpy as np
     import torch
 
-    from cpp_mujoco.agent import Agent, preset
+    from cpp_mujoco.agent import preset
 
     torch.set_num_threads(threads)
+    torch.manual_seed(0)
     cfg = dataclasses.replace(preset(preset_name), device="cpu", compile=compile_, precision=precision)
     obs_space = gym.spaces.Dict({"rgb": gym.spaces.Box(0, 255, (64, 64, 3), np.uint8),
                                  "inventory": gym.spaces.Box(0, np.inf, (8,), np.float32)})
-    agent = Agent(obs_space, gym.spaces.Discrete(12), cfg)
-    rng = np.random.default_rng(0)
+    agent = build_agent(agent_name, obs_space, gym.spaces.Discrete(12), cfg)
     b, t = cfg.batch_size, cfg.batch_length
-    batch = {"rgb": rng.integers(0, 256, (b, t, 64, 64, 3), dtype=np.uint8),
-             "inventory": rng.random((b, t, 8), dtype=np.float32), "action": rng.integers(0, 12, (b, t)),
-             "reward": rng.random((b, t), dtype=np.float32), "is_first": np.zeros((b, t), bool),
-             "is_terminal": np.zeros((b, t), bool)}
-    batch["is_first"][:, 0] = True
+    batch = make_batch(agent_name, agent, b, t, np.random.default_rng(0))
     start = time.perf_counter()
     for _ in range(warmup):
         agent.train(batch)
@@ -57,7 +94,7 @@ def run_case(preset_name: str, compile_: bool, precision: str, warmup: int, upda
         agent.train(batch)
         times.append(time.perf_counter() - start)
     return {"warmup_updates": warmup, "warmup_s": warm_s, "updates": updates, "s_per_update": sum(times) / len(times),
-            "min_s": min(times), "batch": f"{b}x{t}",
+            "min_s": min(times), "batch": f"{b}x{t}", "ac_cond_dim": int(agent.config.behavior.cond_dim),
             "peak_rss_gib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20}
 
 
@@ -66,24 +103,29 @@ def main() -> None:
     parser.add_argument("--presets", nargs="+", default=list(CASES))
     parser.add_argument("--precisions", nargs="+", default=["float32", "bfloat16"])
     parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--agents", nargs="+", default=["dreamerv3"],
+                        choices=["dreamerv3", "ls_imagine", "cpp", "cpp_no_pacc", "cpp_no_dmis", "cpp_no_umpr"])
+    parser.add_argument("--no-compile", action="store_true", help="skip the torch.compile cases")
     parser.add_argument("--timeout", type=float, default=1800, help="seconds per case")
     parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results")
     parser.add_argument("--name", default="agent_update", help="output file stem")
-    parser.add_argument("--case", nargs=4, metavar=("PRESET", "COMPILE", "PRECISION", "THREADS"), help=argparse.SUPPRESS)
+    parser.add_argument("--case", nargs=5, metavar=("PRESET", "COMPILE", "PRECISION", "THREADS", "AGENT"),
+                        help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.case:  # child process: one case, JSON on the last stdout line
         name, compile_, precision, threads = args.case[0], args.case[1] == "1", args.case[2], int(args.case[3])
-        print(json.dumps(run_case(name, compile_, precision, *CASES.get(name, (2, 5)), threads)))
+        print(json.dumps(run_case(name, compile_, precision, *CASES.get(name, (2, 5)), threads, args.case[4])))
         return
 
     import torch
 
     results = []
-    cases = [(name, compile_, precision) for name in args.presets for compile_ in (False, True)
-             for precision in args.precisions]
-    for name, compile_, precision in cases:
-        cmd = [sys.executable, __file__, "--case", name, str(int(compile_)), precision, str(args.threads)]
-        row = {"preset": name, "compile": compile_, "precision": precision, "load_before": os.getloadavg()[0]}
+    cases = [(agent, name, compile_, precision) for agent in args.agents for name in args.presets
+             for compile_ in ((False,) if args.no_compile else (False, True)) for precision in args.precisions]
+    for agent, name, compile_, precision in cases:
+        cmd = [sys.executable, __file__, "--case", name, str(int(compile_)), precision, str(args.threads), agent]
+        row = {"agent": agent, "preset": name, "compile": compile_, "precision": precision,
+               "load_before": os.getloadavg()[0]}
         print(f"running {row} ...", flush=True)
         try:
             proc = subprocess.run(cmd, capture_output=True, text=True, timeout=args.timeout)
@@ -108,15 +150,16 @@ def main() -> None:
              "64x64 data; warm-up updates (which include torch.compile's compilation) are excluded.",
              "The machine is shared: the 1-minute load average before/after each case is shown (2 cores;",
              "a load above 2 means other processes competed for the CPU and slowed the case down).", "",
-             "| preset | compile | precision | batch | s / update | min s | warm-up (updates, s) | peak RSS GiB | load | note |",
-             "|---|---|---|---|---:|---:|---|---:|---|---|"]
+             "| agent | preset | compile | precision | batch | ac_cond dims | s / update | min s | warm-up (updates, s) | peak RSS GiB | load | note |",
+             "|---|---|---|---|---|---:|---:|---:|---|---:|---|---|"]
     for r in results:
         load = f"{r['load_before']:.1f} / {r['load_after']:.1f}"
+        head = f"| {r['agent']} | {r['preset']} | {r['compile']} | {r['precision']} |"
         if "error" in r:
             note = r["error"].replace("\n", " ").replace("|", "/")[-300:]
-            lines.append(f"| {r['preset']} | {r['compile']} | {r['precision']} | | | | | | {load} | failed: {note} |")
+            lines.append(f"{head} | | | | | | {load} | failed: {note} |")
         else:
-            lines.append(f"| {r['preset']} | {r['compile']} | {r['precision']} | {r['batch']} | {r['s_per_update']:.2f} | "
+            lines.append(f"{head} {r['batch']} | {r['ac_cond_dim']} | {r['s_per_update']:.2f} | "
                          f"{r['min_s']:.2f} | {r['warmup_updates']}, {r['warmup_s']:.1f} | "
                          f"{r['peak_rss_gib']:.1f} | {load} | |")
     (args.out / f"{args.name}.md").write_text("\n".join(lines) + "\n")

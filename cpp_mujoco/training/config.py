@@ -154,8 +154,12 @@ class TrainConfig:
         """The CognitionConfig of a resolved config of a CPP agent."""
         from cpp_mujoco.cognition import CognitionConfig
 
-        if not self.cpp:
+        if self.agent not in CPP_AGENTS:
             raise ValueError(f"agent {self.agent!r} has no cognition config (only {', '.join(CPP_AGENTS)})")
+        if not self.cpp:
+            raise ValueError(f"this {self.agent} run's config has no 'cpp' section: it was saved before the "
+                             f"section existed, by code that regulated and labelled differently; use the "
+                             f"commit it was trained with")
         return CognitionConfig.from_dict(self.cpp)
 
 
