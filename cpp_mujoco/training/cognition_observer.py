@@ -23,7 +23,8 @@ info["prior_recon"], info["prior_reward"]), which exist only after the policy ca
     So the policy at t acts on the phase/context computed from o_{t-1} (one step of lag; all of
     it known at t). At an episode's first step the policy gets the reset phase and c = 0.
   * The jump decision for step t (zoom and jump label, replacing LS-Imagine's lifetime
-    mean + std rule through `JumpLabeler.decision`) is Eq. 12 on M_t with the latest θ (θ_{t-1}).
+    mean + std rule through `JumpLabeler.decision`) is Eq. 12 on M_t with the latest θ (θ_{t-1};
+    at an episode's first step θ_base of the reset phase), the θ stored with step t.
     M_t is predicted once: the pipeline's predictor is wrapped so the U-Net runs once per step.
   * Prefill steps (no policy info) do not enter the cognition stack.
 
@@ -78,21 +79,31 @@ class _OnceMaps:
 
 def _begin_step(cog: CognitionBatch, observed: bool, step: dict[str, np.ndarray]) -> np.ndarray | None:
     """Commit the observed step t-1 with a_{t-1} (= this step's "action"; Eq. 7) and reset the envs
-    that start an episode. Returns which committed steps entered the episodic memory."""
-    stored = cog.commit(np.asarray(step["action"]).astype(np.int64)) if observed else None
+    that start an episode. An episode's last step is committed with a zero action vector: the env
+    reset instead of acting, and the driver's "action" on a first step is a placeholder 0.
+    Returns which committed steps entered the episodic memory."""
     first = np.asarray(step["is_first"], bool)
+    stored = None
+    if observed:
+        actions = np.eye(cog.action_dim, dtype=np.float32)[np.asarray(step["action"]).astype(np.int64)]
+        actions[first] = 0.0
+        stored = cog.commit(actions)
     if first.any():
         cog.reset([int(i) for i in np.flatnonzero(first)])
     return stored
 
 
 def _handed(cog: CognitionBatch, last: dict[str, np.ndarray], first: np.ndarray) -> dict[str, np.ndarray]:
-    """What the policy gets at this step: the latest cognition output, or for an env starting an
-    episode the reset phase (explore; approach for cpp_no_pacc) and c = 0."""
+    """What this step gets: the latest cognition output, or for an env starting an episode the
+    reset phase (explore; approach for cpp_no_pacc), c = 0 and θ = θ_base of that phase (the
+    threshold of the step's jump decision and of imagination from it)."""
     onehot, context, scale = last["phase_onehot"].copy(), last["context"].copy(), last["entropy_scale"].copy()
+    theta = last["theta"].copy()
     for i in np.flatnonzero(first):
         onehot[i], context[i], scale[i] = cog.phase[i].one_hot(), 0.0, cog.phase[i].entropy_scale
-    return {"wm_cond": onehot, "ac_cond": np.concatenate([onehot, context], 1), "entropy_scale": scale}
+        theta[i] = cog.phase[i].theta_base
+    return {"wm_cond": onehot, "ac_cond": np.concatenate([onehot, context], 1), "entropy_scale": scale,
+            THETA_KEY: theta}
 
 
 def _initial_output(cog: CognitionBatch, context_dim: int) -> dict[str, np.ndarray]:
@@ -149,23 +160,23 @@ class CognitionObserver(Observer):
         if stored is not None:
             self._stats["stored"] += int(stored.sum())
         self._observed = False
+        handed = _handed(self.cog, self._last, first)
         # Eq. 12: j_t = [max M_t > θ] with the peak near the centre, θ from UMPR's latest update.
         maps = np.asarray(self.aff.predictor.predict(rgb, self.aff.task))
         tol = self.cfg.regulator.center_tolerance
-        decision = np.array([jump_flag(maps[i], float(self._last["theta"][i]), tol) for i in range(n)], bool)
+        decision = np.array([jump_flag(maps[i], float(handed[THETA_KEY][i]), tol) for i in range(n)], bool)
         for lab, d in zip(self.aff.pipe.labelers, decision):
             lab.decision = bool(d)
         self.proxy.cached = (rgb, maps)
         out = self.aff.on_step(step, info)
         self.proxy.cached = None
         self._maps, self._score = maps, np.asarray(affordance_score(maps), np.float64).reshape(n)
-        handed = _handed(self.cog, self._last, first)
         s = self._stats
         s["steps"] += n
         s["jumps"] += int(decision.sum())
         s["phase_sum"] += handed["wm_cond"].sum(0)
         out.update({"wm_cond": handed["wm_cond"], "ac_cond": handed["ac_cond"],
-                    "phase": handed["wm_cond"].argmax(1).astype(np.float32), THETA_KEY: self._last["theta"].copy(),
+                    "phase": handed["wm_cond"].argmax(1).astype(np.float32), THETA_KEY: handed[THETA_KEY],
                     "uncertainty": self._last["uncertainty"].copy(),
                     "entropy_scale": handed["entropy_scale"].astype(np.float32),
                     "cpp_jump": decision.astype(np.float32)})
