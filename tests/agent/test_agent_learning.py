@@ -11,6 +11,7 @@ import torch
 from agent_synthetic import ColourTask, bouncing_square_video, video_batch, video_space
 
 from cpp_mujoco.agent import Agent, AgentConfig, preset
+from cpp_mujoco.agent.agent import cpu_has_native_bfloat16
 
 
 def fast_config(wm_lr: float, ac_lr: float, precision: str = "float32") -> AgentConfig:
@@ -49,8 +50,13 @@ def test_open_loop_video_prediction_beats_copy_last_frame():
     assert model < 0.9 * blank
 
 
+# Where the CPU emulates bfloat16 (no AMX / AVX-512 BF16) the bfloat16 case takes ~160 s on 2 cores,
+# 1.6x the float32 one: it runs with `-m slow` there, and in the fast suite where bfloat16 is native.
+BF16_CASE = "bfloat16" if cpu_has_native_bfloat16() is not False else pytest.param("bfloat16", marks=pytest.mark.slow)
+
+
 @pytest.mark.filterwarnings("ignore:precision='bfloat16' on a CPU without native:UserWarning")
-@pytest.mark.parametrize("precision", ["float32", "bfloat16"])
+@pytest.mark.parametrize("precision", ["float32", BF16_CASE])
 def test_actor_solves_colour_task(precision):
     torch.set_num_threads(1)
     env = ColourTask(num_envs=16, n=3, size=16, length=10, seed=0)
