@@ -363,8 +363,8 @@ def observer_rollout(run_cfg, agent, task: str, rules: dict, episodes: int, max_
                                  int(env.action_space.n), cfg.cognition_config())
     keys = list(env.observation_space.spaces) + list(observer.policy_keys) + ["is_first"]
     replay = LabelReplay()
-    rec = {k: [] for k in ("episode", "phase_gt", "phase", "theta", "uncertainty", "trend", "stagnation",
-                           "u_term", "decision", "jump")}
+    rec = {k: [] for k in ("episode", "phase_gt", "phase", "theta_base", "theta", "uncertainty", "trend",
+                           "stagnation", "u_term", "decision", "jump")}
     flat = 0
     for ep in range(episodes):
         seed = seed0 + ep
@@ -379,6 +379,7 @@ def observer_rollout(run_cfg, agent, task: str, rules: dict, episodes: int, max_
             rec["episode"].append(ep)
             rec["phase_gt"].append(PHASES.index(info["phase_gt"]))
             rec["phase"].append(pc.phase)
+            rec["theta_base"].append(pc.theta_base)
             for k in ("theta", "uncertainty", "trend", "stagnation", "u_term"):
                 rec[k].append(float(getattr(reg, k)))
             rec["decision"].append(float(step["cpp_jump"][0]))
@@ -411,7 +412,7 @@ def regulation_summary(r: dict) -> dict:
         return {"n": int(x.size), "mean": float(x.mean()), "std": float(x.std()),
                 **{f"q{int(q * 100):02d}": float(np.quantile(x, q)) for q in (0.05, 0.5, 0.95)}}
 
-    base = np.array([0.5, 0.6, 0.7])[rec["phase"]]   # θ_base(φ_t), Table 5
+    base = rec["theta_base"]   # θ_base(φ_t) of the run's config
     rel = th - base
     lab = dict(r["labels"])
     d = r["reached_delta"]
