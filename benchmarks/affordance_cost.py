@@ -25,7 +25,11 @@ sys.path.insert(0, str(ROOT))
 import torch  # noqa: E402
 
 from cpp_mujoco.affordance.predictor import AffordancePredictor  # noqa: E402
-from cpp_mujoco.affordance.score import affordance_score, concentration, zoom_observation  # noqa: E402
+from cpp_mujoco.affordance.score import (  # noqa: E402
+    affordance_score,
+    concentration,
+    zoom_observation,
+)
 from cpp_mujoco.affordance.unet import n_params  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results"

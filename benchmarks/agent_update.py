@@ -30,7 +30,9 @@ CASES = {"cpu": (2, 5), "paper": (1, 1)}  # preset -> (warmup, timed updates)
 
 
 def build_agent(agent_name: str, obs_space, act_space, cfg):
-    from cpp_mujoco.agent import Agent, make_agent, make_cpp_agent
+    from cpp_mujoco.agent import Agent
+    from cpp_mujoco.cpp.agent import make_cpp_agent
+    from cpp_mujoco.ls_imagine.agent import make_agent
 
     if agent_name == "dreamerv3":
         return Agent(obs_space, act_space, cfg)

@@ -26,8 +26,15 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from cpp_mujoco.cognition import (CognitionBatch, CognitionConfig, DualMemory, FeatureNormalizer,  # noqa: E402
-                                  MemoryConfig, PhaseController, Regulator)
+from cpp_mujoco.cpp import (  # noqa: E402
+    CognitionBatch,
+    CognitionConfig,
+    DualMemory,
+    FeatureNormalizer,
+    MemoryConfig,
+    PhaseController,
+    Regulator,
+)
 
 
 def per_step_us(fn, steps, repeats):

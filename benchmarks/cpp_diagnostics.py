@@ -40,15 +40,15 @@ import numpy as np
 import torch
 
 import cpp_mujoco  # noqa: F401  (registers the tasks)
-from cpp_mujoco.affordance.labels import LABEL_STYLES, LabelStyle
 from cpp_mujoco.affordance.predictor import AffordancePredictor
 from cpp_mujoco.affordance.score import affordance_score
 from cpp_mujoco.agent import preset
-from cpp_mujoco.agent.cpp import make_cpp_agent
-from cpp_mujoco.agent.long_term import affordance_channel
-from cpp_mujoco.cognition import CognitionBatch, CognitionConfig, cognitive_reward
-from cpp_mujoco.cognition.memory import observation_rmse
+from cpp_mujoco.cpp import CognitionBatch, CognitionConfig, cognitive_reward
+from cpp_mujoco.cpp.agent import make_cpp_agent
+from cpp_mujoco.cpp.memory import observation_rmse
+from cpp_mujoco.envs.labels import LABEL_STYLES, LabelStyle
 from cpp_mujoco.envs.oracles import POLICIES
+from cpp_mujoco.ls_imagine.long_term import affordance_channel
 
 OUT = Path(__file__).resolve().parent / "results" / "cpp_diagnostics"
 PHASES = ("explore", "approach", "complete")
@@ -353,8 +353,8 @@ def observer_rollout(run_cfg, agent, task: str, rules: dict, episodes: int, max_
     """Oracle episodes of `task` through the training loop's `CognitionObserver`, built from the run's
     config with `rules` (dotted section overrides) applied, with the run's trained `agent` acting
     (its actions are discarded: the oracle drives). Returns per-step records and the jump labels."""
+    from cpp_mujoco.cpp.observer import CognitionObserver
     from cpp_mujoco.training.agents import affordance_observer
-    from cpp_mujoco.training.cognition_observer import CognitionObserver
     from cpp_mujoco.training.config import resolve
 
     cfg = resolve(dataclasses.replace(run_cfg, task=task, spawn_distance=None, max_episode_steps=None), rules)

@@ -29,9 +29,9 @@ import numpy as np
 import torch
 
 import cpp_mujoco  # noqa: F401  (registers the tasks)
-from cpp_mujoco.affordance.labels import LABEL_STYLES
 from cpp_mujoco.affordance.predictor import AffordancePredictor, check_style
 from cpp_mujoco.affordance.score import IntrinsicReward, affordance_score
+from cpp_mujoco.envs.labels import LABEL_STYLES
 from cpp_mujoco.envs.oracles import POLICIES
 from cpp_mujoco.training.config import canonical_task
 

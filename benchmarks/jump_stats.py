@@ -34,10 +34,10 @@ import numpy as np
 
 import cpp_mujoco  # noqa: F401  (registers the tasks)
 from cpp_mujoco.affordance import TASKS
-from cpp_mujoco.affordance.pipeline import AffordancePipeline
 from cpp_mujoco.affordance.predictor import AffordancePredictor
 from cpp_mujoco.affordance.score import peak_near_centre, zoom_window
 from cpp_mujoco.envs.oracles import POLICIES
+from cpp_mujoco.ls_imagine.pipeline import AffordancePipeline
 
 RESULTS = Path(__file__).resolve().parent / "results"
 QUANTILES = (0.1, 0.25, 0.5, 0.75, 0.9)

@@ -154,9 +154,9 @@ def overrides(row: dict) -> str:
 def random_baseline(config: dict, episodes: int) -> dict:
     """The random policy on the env a run was trained and evaluated on (its saved config: the task
     and any spawn or time-limit override), over the same held-out seeds."""
-    from cpp_mujoco.evaluation.evaluate import run_episodes, summarize
     from cpp_mujoco.training.config import TrainConfig
     from cpp_mujoco.training.envs import eval_seeds, make_task_env, space_of
+    from cpp_mujoco.training.episodes import run_episodes, summarize
 
     cfg = TrainConfig.from_dict(config)
     n = space_of(cfg)[1].n

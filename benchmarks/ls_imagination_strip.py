@@ -2,7 +2,7 @@
 
 Collects oracle rollouts on HarvestLog-v0 (32x32 frames) with the simulator's affordance label as
 the affordance channel, zooms with `cpp_mujoco.affordance.score.zoom_observation` (fallback: a
-centre crop upsampled) and labels jumps with `cpp_mujoco.training.jump_labels.JumpLabeler`
+centre crop upsampled) and labels jumps with `cpp_mujoco.ls_imagine.jump_labels.JumpLabeler`
 (fallback: zoomed score beats the score by 0.1 with a centred peak; Δ = steps until the real score
 beats the zoomed one). Trains the ls_imagine agent (debug preset, raised learning rates) for a few
 minutes, then imagines open-loop (actor mode, learned jump rule) from posterior states of the
@@ -31,21 +31,27 @@ from PIL import Image, ImageDraw
 
 import cpp_mujoco  # noqa: F401  (registers the envs)
 from cpp_mujoco.agent import OptimConfig, preset
-from cpp_mujoco.agent.long_term import LSImagineConfig, affordance_channel
-from cpp_mujoco.agent.variants import VariantConfig, make_agent
+from cpp_mujoco.ls_imagine.agent import VariantConfig, make_agent
+from cpp_mujoco.ls_imagine.long_term import LSImagineConfig, affordance_channel
 
 SIZE = 32
 OUT = Path(__file__).parent / "results"
 
 try:  # the real zoom window (another module of the project) if present
-    from cpp_mujoco.affordance.score import (IntrinsicReward, affordance_score, concentration, crop_resize,
-                                             peak_near_centre, zoom_observation)
+    from cpp_mujoco.affordance.score import (
+        IntrinsicReward,
+        affordance_score,
+        concentration,
+        crop_resize,
+        peak_near_centre,
+        zoom_observation,
+    )
     HAVE_SCORE = True
 except ImportError:  # pragma: no cover - fallback while the module does not exist
     HAVE_SCORE = False
 
 try:
-    from cpp_mujoco.training.jump_labels import JumpLabeler
+    from cpp_mujoco.ls_imagine.jump_labels import JumpLabeler
 except ImportError:  # pragma: no cover
     JumpLabeler = None
 

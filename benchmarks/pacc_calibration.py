@@ -27,8 +27,8 @@ from pathlib import Path
 import torch
 
 import cpp_mujoco  # noqa: F401  (registers the tasks)
-from cpp_mujoco.affordance.labels import label_style
 from cpp_mujoco.affordance.predictor import AffordancePredictor
+from cpp_mujoco.envs.labels import label_style
 from cpp_mujoco.evaluation.evaluate import load_run_agent
 from cpp_mujoco.training.config import default_cognition
 

@@ -92,7 +92,12 @@ TRAIN_FLAGS = [
 
 def train_config_from_args(args):
     """The resolved TrainConfig of `train`'s arguments (flat flags, then --set overrides)."""
-    from cpp_mujoco.training.config import TrainConfig, apply_override, parse_value, resolve
+    from cpp_mujoco.training.config import (
+        TrainConfig,
+        apply_override,
+        parse_value,
+        resolve,
+    )
 
     cfg = TrainConfig()
     agent_overrides: dict = {}
@@ -121,7 +126,12 @@ def _train(args) -> None:
         return
     print(f"train {cfg.task} agent={cfg.agent} preset={cfg.preset} device={cfg.device} steps={cfg.steps} "
           f"num_envs={cfg.num_envs} logdir={cfg.logdir}", flush=True)
-    report = train(cfg, checkpoint=args.checkpoint, view_port=args.view_port)
+    if cfg.view:
+        from cpp_mujoco.viewer.live import train_with_view
+
+        report = train_with_view(cfg, checkpoint=args.checkpoint, port=args.view_port)
+    else:
+        report = train(cfg, checkpoint=args.checkpoint)
     print(json.dumps(report), flush=True)
 
 

@@ -13,7 +13,7 @@ import json
 from pathlib import Path
 
 from cpp_mujoco.affordance import TASKS
-from cpp_mujoco.affordance.labels import LABEL_STYLES
+from cpp_mujoco.envs.labels import LABEL_STYLES
 
 
 def _tasks(arg: str) -> list[str]:

@@ -42,12 +42,12 @@ def collect(task: str, episodes: int = 40, *, seed: int = 0, seed_base: int | No
     ``seed_base`` defaults to ``1000 * seed``: env seeds ``seed_base .. seed_base + episodes - 1``.
     Held-out evaluation uses a disjoint ``seed_base``. ``max_episode_steps`` caps each episode
     (below the task's own limit) so the budget spreads over more worlds. ``max_frames`` stops early.
-    ``label_style``: a name in :data:`cpp_mujoco.affordance.labels.LABEL_STYLES`.
+    ``label_style``: a name in :data:`cpp_mujoco.envs.labels.LABEL_STYLES`.
     """
     import gymnasium as gym
 
     import cpp_mujoco  # noqa: F401  (registers the envs)
-    from cpp_mujoco.affordance.labels import label_style as style_named
+    from cpp_mujoco.envs.labels import label_style as style_named
     from cpp_mujoco.envs.oracles import POLICIES
 
     style = style_named(label_style)

@@ -34,8 +34,8 @@ import numpy as np
 import torch
 
 from cpp_mujoco.affordance import TASKS, task_index
-from cpp_mujoco.affordance.labels import label_style
 from cpp_mujoco.affordance.score import ZoomWindow, crop_resize
+from cpp_mujoco.envs.labels import label_style
 
 WEIGHTS = "weights/unet.pt"
 # task name -> shipped specialist checkpoint used instead of WEIGHTS for that task's frames

@@ -29,7 +29,15 @@ import numpy as np
 import torch
 
 from .behavior import ActorCritic, Trajectory
-from .config import PRECISIONS, RUNTIME_FIELDS, TUNABLE_FIELDS, AgentConfig, flatten, from_dict, to_dict
+from .config import (
+    PRECISIONS,
+    RUNTIME_FIELDS,
+    TUNABLE_FIELDS,
+    AgentConfig,
+    flatten,
+    from_dict,
+    to_dict,
+)
 from .optim import Optimizer
 from .rssm import Latent
 from .world_model import WorldModel

@@ -11,15 +11,14 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from cpp_mujoco.affordance.labels import LABEL_STYLES, LabelStyle, affordance_label
 from cpp_mujoco.envs.cave import CaveScene
 from cpp_mujoco.envs.forager import ACTIONS
+from cpp_mujoco.envs.labels import LABEL_STYLES, LabelStyle, affordance_label
 from cpp_mujoco.envs.render import RenderContext, Renderer
 from cpp_mujoco.envs.scene import REACH, SUBSTEPS, Scene
-from cpp_mujoco.envs.spec import BLOCKS, ITEMS, SpawnRule, TaskSpec, spawn_rules
+from cpp_mujoco.envs.spec import BLOCKS, ITEMS, PHASES, SpawnRule, TaskSpec, spawn_rules
 from cpp_mujoco.envs.surface import SurfaceScene
 
-PHASES: tuple[str, ...] = ("explore", "approach", "complete")
 FOVY = 70.0
 _ATTACK, _USE = ACTIONS.index("attack"), ACTIONS.index("use")
 _NACTIONS = len(ACTIONS)
@@ -303,7 +302,7 @@ class ForageEnv(gym.Env):
 
         Pixels showing a target object, weighted by closeness (1 within reach, decaying beyond),
         Gaussian-blurred (DESIGN 3.2, 4.2); ``style`` picks the per-pixel form (``reach``) or
-        virtual zoom-in windows (``zoom``), see :mod:`cpp_mujoco.affordance.labels`.
+        virtual zoom-in windows (``zoom``), see :mod:`cpp_mujoco.envs.labels`.
         For training the affordance model only; never an agent input.
         """
         if self._last_obs is None:

@@ -15,6 +15,7 @@ import numpy as np
 
 from cpp_mujoco.envs.entities import GROUP_FORAGER, GROUP_MESH, GROUP_VISIBLE
 
+
 class _Current(threading.local):
     context: "RenderContext | None" = None
 

@@ -44,6 +44,10 @@ BLOCKS: tuple[str, ...] = (
 )
 """What a geom is, for the centre ray: ``attack``/``use`` act on the block kind they hit."""
 
+PHASES: tuple[str, ...] = ("explore", "approach", "complete")
+"""The task phases (the paper's Eq. 1): the env's ground-truth ``info["phase_gt"]`` and CPP's
+phase controller use the same names."""
+
 
 @dataclass(frozen=True)
 class SurfaceParams:

@@ -32,11 +32,10 @@ from typing import Any
 import yaml
 
 from cpp_mujoco.affordance.score import INTRINSIC_REWARDS, INTRINSIC_SCALE, SIGMA_FRAC
-from cpp_mujoco.cognition.stack import CPP_AGENTS
+from cpp_mujoco.cpp.stack import CPP_AGENTS
 from cpp_mujoco.envs.spec import spawn_rules
+from cpp_mujoco.training.agents import AGENTS
 
-# The agents, in the paper's order; training/agents.py registers a builder for each.
-ALL_AGENTS = ("dreamerv3", "ls_imagine", "cpp", "cpp_no_pacc", "cpp_no_dmis", "cpp_no_umpr")
 TRAIN_PRESETS = ("auto", "debug", "cpu", "paper")
 
 # Fields a resumed run may change without being refused (they do not change what is learned).
@@ -61,7 +60,7 @@ PACC_MODES = ("paper", "calibrated")  # TrainConfig.pacc
 @dataclass
 class TrainConfig:
     task: str = "HarvestLog-v0"           # a cpp_mujoco task (short or full id) or dmc/<domain>-<task>
-    agent: str = "cpp"                    # one of ALL_AGENTS
+    agent: str = "cpp"                    # one of training.agents.AGENTS
     preset: str = "auto"                  # debug | cpu | paper | auto (cpu on CPU, paper on CUDA)
     steps: int | None = None              # env steps in total (summed over envs)
     seed: int = 0
@@ -146,13 +145,13 @@ class TrainConfig:
     def ls_imagine_config(self):
         """The LSImagineConfig of a resolved config (LS-Imagine's defaults where it has none)."""
         from cpp_mujoco.agent.config import from_dict
-        from cpp_mujoco.agent.long_term import LSImagineConfig
+        from cpp_mujoco.ls_imagine.long_term import LSImagineConfig
 
         return from_dict(LSImagineConfig, self.ls_imagine)
 
     def cognition_config(self):
         """The CognitionConfig of a resolved config of a CPP agent."""
-        from cpp_mujoco.cognition import CognitionConfig
+        from cpp_mujoco.cpp import CognitionConfig
 
         if self.agent not in CPP_AGENTS:
             raise ValueError(f"agent {self.agent!r} has no cognition config (only {', '.join(CPP_AGENTS)})")
@@ -165,10 +164,8 @@ class TrainConfig:
 
 # -- validation ---------------------------------------------------------------------------------
 def validate_agent(name: str) -> None:
-    from cpp_mujoco.training.agents import AVAILABLE_AGENTS
-
-    if name not in AVAILABLE_AGENTS:
-        raise ValueError(f"unknown agent {name!r}; valid agents: {', '.join(AVAILABLE_AGENTS)}")
+    if name not in AGENTS:
+        raise ValueError(f"unknown agent {name!r}; valid agents: {', '.join(AGENTS)}")
 
 
 def validate_preset(name: str) -> None:
@@ -179,7 +176,7 @@ def validate_preset(name: str) -> None:
 def canonical_task(task: str) -> str:
     """Validated task id: `cpp_mujoco/<Name>-v0` or `dmc/<domain>-<task>`."""
     if task.startswith("dmc/"):
-        from cpp_mujoco.training.dmc import validate_dmc_task
+        from cpp_mujoco.envs.dmc import validate_dmc_task
 
         return validate_dmc_task(task)
     from cpp_mujoco.envs.registration import get_spec
@@ -310,7 +307,7 @@ def default_cognition(cfg: TrainConfig):
     (docs/decisions.md "UMPR scaled to our signals"); for `pacc=calibrated` PACC's too, with the
     reward-weighted memory term of Eq. 15 (docs/decisions.md "PACC calibration")."""
     from cpp_mujoco.affordance.predictor import SCORE_RANGE
-    from cpp_mujoco.cognition import CognitionConfig
+    from cpp_mujoco.cpp import CognitionConfig
 
     cog = CognitionConfig.for_agent(cfg.agent)
     cog.regulator.score_range = SCORE_RANGE[cfg.affordance_labels]
@@ -344,7 +341,7 @@ def resolve(cfg: TrainConfig, overrides: dict[str, Any] | None = None) -> TrainC
     `overrides`: dotted section paths (`agent.world_model.rssm.deter`, `ls_imagine.jump_threshold`,
     `cpp.regulator.lambda_u`) to their values, as `apply_override` collects them."""
     from cpp_mujoco.agent.config import AgentConfig, from_dict, preset, to_dict
-    from cpp_mujoco.agent.long_term import LSImagineConfig
+    from cpp_mujoco.ls_imagine.long_term import LSImagineConfig
 
     overrides = overrides or {}
     unknown = sorted(k for k in overrides if k.partition(".")[0] not in SECTIONS)
@@ -431,7 +428,8 @@ def with_defaults(saved: dict[str, Any]) -> dict[str, Any]:
 def config_diff(saved: dict[str, Any], new: dict[str, Any]) -> list[str]:
     """Dotted paths (with both values) where two resolved config dicts differ in fields that
     matter for learning."""
-    from cpp_mujoco.agent.config import RUNTIME_FIELDS as AGENT_RUNTIME_FIELDS, flatten
+    from cpp_mujoco.agent.config import RUNTIME_FIELDS as AGENT_RUNTIME_FIELDS
+    from cpp_mujoco.agent.config import flatten
 
     skip = {*RUNTIME_FIELDS, *(f"agent_config.{k}" for k in AGENT_RUNTIME_FIELDS)}
     a, b = flatten(saved), flatten(new)

@@ -50,7 +50,7 @@ class SeedSchedule(gym.Wrapper):
 def make_task_env(cfg: TrainConfig) -> gym.Env:
     """One env of the run's task (no seed schedule)."""
     if cfg.task.startswith("dmc/"):
-        from cpp_mujoco.training.dmc import DMCEnv
+        from cpp_mujoco.envs.dmc import DMCEnv
 
         env: gym.Env = DMCEnv(cfg.task, action_repeat=cfg.action_repeat or 2, bins=cfg.dmc_bins)
         limit = cfg.max_episode_steps or 1000 // (cfg.action_repeat or 2)

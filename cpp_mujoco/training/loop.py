@@ -36,12 +36,12 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from cpp_mujoco.evaluation.evaluate import write_report
 from cpp_mujoco.training import agents as agent_registry
 from cpp_mujoco.training import checkpoint as ckpt
 from cpp_mujoco.training.config import TrainConfig, config_diff, with_defaults
 from cpp_mujoco.training.driver import Driver
 from cpp_mujoco.training.envs import eval_seeds, make_task_env, max_steps, train_env_fns
+from cpp_mujoco.training.episodes import write_report
 from cpp_mujoco.training.logging import Logger
 from cpp_mujoco.training.replay import BASE_FIELDS, Replay
 
@@ -225,7 +225,7 @@ class Trainer:
 
     # -- evaluation and images ----------------------------------------------------------------
     def evaluate(self, episodes: int) -> dict[str, Any]:
-        from cpp_mujoco.evaluation.evaluate import run_episodes, summarize
+        from cpp_mujoco.training.episodes import run_episodes, summarize
 
         if self._eval_envs is None:
             self._eval_envs = [self.make_eval_env() for _ in range(max(1, min(episodes, 4)))]
@@ -364,18 +364,10 @@ class Trainer:
         self._eval_envs = None
 
 
-def train(cfg: TrainConfig, checkpoint: str | None = None, view_port: int = 8080) -> dict[str, Any]:
-    """Run (or resume) training for a resolved config (with cfg.view: the live viewer page on view_port)."""
-    live = None
-    if cfg.view:
-        from cpp_mujoco.viewer.live import LiveView  # only imported when viewing
-
-        live = LiveView(cfg.task, port=view_port)
-    try:
-        return Trainer(cfg, checkpoint=checkpoint, hook=live).run()
-    finally:
-        if live is not None:
-            live.close()
+def train(cfg: TrainConfig, checkpoint: str | None = None, hook: Any = None) -> dict[str, Any]:
+    """Run (or resume) training for a resolved config. `hook`: see `Trainer` (the live viewer's
+    feed: `cpp_mujoco.viewer.live.train_with_view`, which `train --view` uses)."""
+    return Trainer(cfg, checkpoint=checkpoint, hook=hook).run()
 
 
 __all__ = ["Trainer", "train", "IncompatibleConfig", "replay_spec"]

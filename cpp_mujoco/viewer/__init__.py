@@ -4,7 +4,7 @@
 programmatic API; :class:`AgentProbe` is what an agent implements to fill the agent panels.
 """
 
-from cpp_mujoco.viewer.panels import AgentProbe
 from cpp_mujoco.viewer.app import POLICY_NAMES, Viewer, serve
+from cpp_mujoco.viewer.panels import AgentProbe
 
 __all__ = ["AgentProbe", "POLICY_NAMES", "Viewer", "serve"]

@@ -321,7 +321,7 @@ class Viewer:
         self.history.push(
             self.total_steps,
             phase_gt="|" if boundary else self.info.get("phase_gt"),
-            phase=("|" if boundary else panels.phase_index(d.get("phase"))),
+            phase=("|" if boundary else panels.phase_name(d.get("phase"))),
             distance=min(dist, _CHART_MAX_DIST) if np.isfinite(dist) else np.nan,
             reward=reward,
             U=_scalar(d.get("U")), theta=_scalar(d.get("theta")),

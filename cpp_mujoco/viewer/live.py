@@ -292,6 +292,17 @@ class LiveView:
         self.viewer.close()
 
 
+def train_with_view(cfg, checkpoint: str | None = None, port: int = 8080) -> dict[str, Any]:
+    """`cpp-mujoco train --view`: run (or resume) training with its live page on `port`."""
+    from cpp_mujoco.training.loop import train
+
+    live = LiveView(cfg.task, port=port)
+    try:
+        return train(cfg, checkpoint=checkpoint, hook=live)
+    finally:
+        live.close()
+
+
 # ---- a trained agent as a viewer policy ---------------------------------------------------------
 class CheckpointPolicy:
     """A viewer policy (``policy(obs, info) -> action``, ``reset()``) acting with the actor's mode,
@@ -314,7 +325,7 @@ class CheckpointPolicy:
     def __call__(self, obs: Mapping[str, np.ndarray], info: Mapping[str, Any]) -> int:
         import torch
 
-        from cpp_mujoco.evaluation.evaluate import evaluation_step
+        from cpp_mujoco.training.episodes import evaluation_step
 
         step = {k: np.asarray(v)[None] for k, v in obs.items()}
         # The viewer hands no reward to a policy: cognition sees r_t = 0 (the task ends on the only non-zero one).

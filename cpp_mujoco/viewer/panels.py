@@ -11,7 +11,8 @@ from typing import Any, Mapping, Protocol, runtime_checkable
 
 import numpy as np
 
-PHASES = ("explore", "approach", "complete")
+from cpp_mujoco.envs.spec import PHASES
+
 PHASE_COLORS = {
     "explore": (70, 110, 200),  # blue
     "approach": (235, 170, 40),  # amber
@@ -82,7 +83,8 @@ def overlay(rgb: np.ndarray, amap: np.ndarray, alpha: float = 0.65) -> np.ndarra
     return out.round().astype(np.uint8)
 
 
-def phase_index(phase: Any) -> str | None:
+def phase_name(phase: Any) -> str | None:
+    """A phase name for display (a name or an index in; None for anything else)."""
     if phase is None:
         return None
     if isinstance(phase, (int, np.integer)):
@@ -99,7 +101,7 @@ def timeline(rows: list[list[Any]], width: int = 256, row_height: int = 12, gap:
         seq = list(seq)[-width:]
         y0 = r * (row_height + gap)
         for x, p in enumerate(seq):
-            color = _BOUNDARY if p == "|" else PHASE_COLORS.get(phase_index(p), PHASE_COLORS[None])
+            color = _BOUNDARY if p == "|" else PHASE_COLORS.get(phase_name(p), PHASE_COLORS[None])
             img[y0 : y0 + row_height, x] = color
     return img
 

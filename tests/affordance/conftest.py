@@ -1,4 +1,4 @@
-# Make the repository importable when the package is not installed (e.g. a bare `pytest tests/cognition`).
+# Make the repository importable when the package is not installed (e.g. a bare `pytest tests/cpp`).
 import sys
 from pathlib import Path
 

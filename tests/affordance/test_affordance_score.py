@@ -3,9 +3,20 @@
 import numpy as np
 import pytest
 
-from cpp_mujoco.affordance.score import (IntrinsicReward, ZoomWindow, affordance_score, concentration,
-                                         crop_resize, excess_kurtosis, gaussian_weights, peak,
-                                         peak_area, peak_near_centre, zoom_observation, zoom_window)
+from cpp_mujoco.affordance.score import (
+    IntrinsicReward,
+    ZoomWindow,
+    affordance_score,
+    concentration,
+    crop_resize,
+    excess_kurtosis,
+    gaussian_weights,
+    peak,
+    peak_area,
+    peak_near_centre,
+    zoom_observation,
+    zoom_window,
+)
 
 
 # ---- score --------------------------------------------------------------------------------------

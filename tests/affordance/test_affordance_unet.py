@@ -6,9 +6,19 @@ import torch
 
 from cpp_mujoco.affordance import TASKS, task_index
 from cpp_mujoco.affordance.predictor import AffordancePredictor
-from cpp_mujoco.affordance.train import load_checkpoint, loss_fn, peak_loss, save_checkpoint
-from cpp_mujoco.affordance.unet import AffordanceUNet, UNetConfig, grow_full_res, n_params, to_input
-
+from cpp_mujoco.affordance.train import (
+    load_checkpoint,
+    loss_fn,
+    peak_loss,
+    save_checkpoint,
+)
+from cpp_mujoco.affordance.unet import (
+    AffordanceUNet,
+    UNetConfig,
+    grow_full_res,
+    n_params,
+    to_input,
+)
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 

@@ -12,7 +12,11 @@ import torch
 from torch.nn import functional as F
 
 from cpp_mujoco.agent import ActorCritic, BehaviorConfig, MLPConfig, Trajectory
-from cpp_mujoco.agent.mixed_imagination import LSActorCritic, LSTrajectory, delta_lambda_return
+from cpp_mujoco.ls_imagine.mixed_imagination import (
+    LSActorCritic,
+    LSTrajectory,
+    delta_lambda_return,
+)
 
 torch.set_num_threads(1)
 

@@ -9,7 +9,15 @@ import numpy as np
 import pytest
 import torch
 
-from cpp_mujoco.agent import Agent, HeadConfig, MLPConfig, PRESETS, parameter_counts, preset, resolve_device
+from cpp_mujoco.agent import (
+    PRESETS,
+    Agent,
+    HeadConfig,
+    MLPConfig,
+    parameter_counts,
+    preset,
+    resolve_device,
+)
 
 B, T = 3, 6
 

@@ -5,9 +5,23 @@ import json
 import pytest
 import torch
 
-from cpp_mujoco.agent import AgentConfig, PRESETS, ReturnNormalizer, from_dict, lambda_return, preset, to_dict
-from cpp_mujoco.agent.distributions import (OneHotCategorical, TwoHot, symexp, symlog, symlog_bins,
-                                            twohot_encode)
+from cpp_mujoco.agent import (
+    PRESETS,
+    AgentConfig,
+    ReturnNormalizer,
+    from_dict,
+    lambda_return,
+    preset,
+    to_dict,
+)
+from cpp_mujoco.agent.distributions import (
+    OneHotCategorical,
+    TwoHot,
+    symexp,
+    symlog,
+    symlog_bins,
+    twohot_encode,
+)
 from cpp_mujoco.agent.rssm import Latent, kl_loss
 
 

@@ -5,7 +5,14 @@ import json
 import pytest
 
 from cpp_mujoco.cli import main
-from cpp_mujoco.training.config import ALL_AGENTS, TrainConfig, apply_override, config_diff, parse_value, resolve
+from cpp_mujoco.training.agents import AGENTS
+from cpp_mujoco.training.config import (
+    TrainConfig,
+    apply_override,
+    config_diff,
+    parse_value,
+    resolve,
+)
 
 
 def run_cli(capsys, *args):
@@ -29,7 +36,7 @@ def test_defaults_with_no_flags(capsys):
     (["--task", "NoSuchTask-v0"], ["unknown task", "cpp_mujoco/HarvestLog-v0", "cpp_mujoco/MineIronOre-v0",
                                    "dmc/"]),
     (["--task", "dmc/cartpole-flying"], ["unknown dm_control task", "dmc/cartpole-swingup"]),
-    (["--agent", "ppo"], ["unknown agent 'ppo'", *ALL_AGENTS]),
+    (["--agent", "ppo"], ["unknown agent 'ppo'", *AGENTS]),
     (["--preset", "huge"], ["unknown preset 'huge'", "debug", "cpu", "paper"]),
     (["--set", "stepz=3"], ["unknown config field 'stepz'", "steps"]),
     (["--set", "agent.world_model.rssm.detr=3"], ["agent.world_model.rssm.detr", "deter"]),
@@ -80,10 +87,8 @@ def test_config_saved_before_a_field_existed_means_its_default():
         "affordance_labels (saved 'reach', now 'zoom')"]
 
 
-def test_every_agent_has_a_builder():
-    from cpp_mujoco.training.agents import AVAILABLE_AGENTS
-
-    assert set(AVAILABLE_AGENTS) == set(ALL_AGENTS)
+def test_the_agent_list_is_the_paper_s():
+    assert AGENTS == ("dreamerv3", "ls_imagine", "cpp", "cpp_no_pacc", "cpp_no_dmis", "cpp_no_umpr")
 
 
 def test_dreamerv3_intrinsic_reward_default_per_task():

@@ -80,9 +80,9 @@ def _round_trip(state, logdir):
     """A fresh observer loading the checkpoint's observer state has exactly the same cognitive
     state (episodic memory contents, τ, phases, regulators)."""
     from cpp_mujoco.affordance.predictor import AffordancePredictor
-    from cpp_mujoco.cognition import CognitionConfig
-    from cpp_mujoco.training.affordance_observer import AffordanceObserver
-    from cpp_mujoco.training.cognition_observer import CognitionObserver
+    from cpp_mujoco.cpp import CognitionConfig
+    from cpp_mujoco.cpp.observer import CognitionObserver
+    from cpp_mujoco.ls_imagine.observer import AffordanceObserver
 
     saved = state["observers"][0]
     cfg = json.loads((logdir / "config.json").read_text())
@@ -109,9 +109,9 @@ def test_evaluation_runs_its_own_cognition_stack():
     import types
 
     from cpp_mujoco.affordance.predictor import AffordancePredictor
-    from cpp_mujoco.cognition import CognitionConfig
-    from cpp_mujoco.training.affordance_observer import AffordanceObserver
-    from cpp_mujoco.training.cognition_observer import CognitionObserver
+    from cpp_mujoco.cpp import CognitionConfig
+    from cpp_mujoco.cpp.observer import CognitionObserver
+    from cpp_mujoco.ls_imagine.observer import AffordanceObserver
 
     rng = np.random.default_rng(0)
     n, dim, size = 2, 32, 64
@@ -164,9 +164,9 @@ def test_observer_writes_each_step_with_its_own_action_and_cognitive_reward():
     with step t+1, which led there) and r^c_t = r_t + s_t of step t; UMPR's rescaled reward is its own."""
     import types
 
-    from cpp_mujoco.cognition import CognitionConfig
-    from cpp_mujoco.training.affordance_observer import AffordanceObserver
-    from cpp_mujoco.training.cognition_observer import CognitionObserver
+    from cpp_mujoco.cpp import CognitionConfig
+    from cpp_mujoco.cpp.observer import CognitionObserver
+    from cpp_mujoco.ls_imagine.observer import AffordanceObserver
 
     scores = [0.02, 0.05, 0.01, 0.08, 0.03]
     rewards = [0.0, 0.0, 1.0, 0.0, 0.0]       # the reward that arrived with o_t

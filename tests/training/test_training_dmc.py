@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from training_helpers import cli, train_args
 
-from cpp_mujoco.training.dmc import DMCEnv, action_table
+from cpp_mujoco.envs.dmc import DMCEnv, action_table
 
 
 def test_action_table_joint_and_per_dimension():

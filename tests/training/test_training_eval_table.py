@@ -85,7 +85,11 @@ def test_eval_on_validation_seeds_keeps_the_test_evaluation(run_copy):
     """`--seeds validation` plays seeds apart from the protocol's test seeds, into its own file, so a
     checkpoint can be chosen without playing the test seeds."""
     from cpp_mujoco.evaluation.evaluate import eval_path
-    from cpp_mujoco.training.envs import EVAL_SEED_BASE, VALIDATION_SEED_BASE, eval_seeds
+    from cpp_mujoco.training.envs import (
+        EVAL_SEED_BASE,
+        VALIDATION_SEED_BASE,
+        eval_seeds,
+    )
 
     assert eval_path(run_copy, "mode", True, "validation").name == "eval-task-validation.json"
     assert not set(eval_seeds(1000, "validation")) & set(eval_seeds(1000)) and VALIDATION_SEED_BASE > EVAL_SEED_BASE

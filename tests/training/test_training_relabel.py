@@ -8,7 +8,7 @@ rewards and long-term returns G, and keeps everything else.
 import numpy as np
 import pytest
 
-from cpp_mujoco.training.affordance_observer import AffordanceObserver
+from cpp_mujoco.ls_imagine.observer import AffordanceObserver
 from cpp_mujoco.training.config import with_defaults
 from cpp_mujoco.training.replay import BASE_FIELDS, Replay
 

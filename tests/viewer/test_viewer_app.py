@@ -5,8 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cpp_mujoco.viewer import AgentProbe, Viewer
-from cpp_mujoco.viewer import panels
+from cpp_mujoco.viewer import AgentProbe, Viewer, panels
 
 
 @pytest.fixture(scope="module")

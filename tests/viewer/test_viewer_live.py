@@ -31,7 +31,7 @@ def _cfg(logdir: Path, view: bool):
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
-    """One tiny run with the viewer (through loop.train, as the CLI calls it) and one without."""
+    """One tiny run with the viewer (through train_with_view, as the CLI calls it) and one without."""
     root = tmp_path_factory.mktemp("live")
     created = []
 
@@ -50,7 +50,7 @@ def runs(tmp_path_factory):
     try:
         cfg_v = _cfg(root / "view", True)
         assert cfg_v.view is True
-        report_v = loop.train(cfg_v, view_port=0)
+        report_v = live.train_with_view(cfg_v, port=0)
     finally:
         mp.undo()
     report = loop.train(_cfg(root / "plain", False))

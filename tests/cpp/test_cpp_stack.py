@@ -4,8 +4,15 @@ import pickle
 import numpy as np
 import pytest
 
-from cpp_mujoco.cognition import (APPROACH, EXPLORE, CognitionBatch, CognitionConfig, cognitive_reward,
-                                  context_dim, context_layout)
+from cpp_mujoco.cpp import (
+    APPROACH,
+    EXPLORE,
+    CognitionBatch,
+    CognitionConfig,
+    cognitive_reward,
+    context_dim,
+    context_layout,
+)
 
 N, D, A = 3, 16, 12
 

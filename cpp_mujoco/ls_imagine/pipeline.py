@@ -2,7 +2,7 @@
 
 :class:`AffordancePipeline` wires :class:`~cpp_mujoco.affordance.predictor.AffordancePredictor`,
 :mod:`~cpp_mujoco.affordance.score` and one
-:class:`~cpp_mujoco.training.jump_labels.JumpLabeler` per env. The agent integration can use it
+:class:`~cpp_mujoco.ls_imagine.jump_labels.JumpLabeler` per env. The agent integration can use it
 as is or call the pieces itself.
 
     pipe = AffordancePipeline(AffordancePredictor.load(), task="HarvestLog-v0", num_envs=N)
@@ -22,9 +22,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from cpp_mujoco.affordance.score import (INTRINSIC_SCALE, SIGMA_FRAC, IntrinsicReward, affordance_score,
-                                         concentration, peak_near_centre, zoom_observation)
-from cpp_mujoco.training.jump_labels import JumpLabeler, Resolved
+from cpp_mujoco.affordance.score import (
+    INTRINSIC_SCALE,
+    SIGMA_FRAC,
+    IntrinsicReward,
+    affordance_score,
+    concentration,
+    peak_near_centre,
+    zoom_observation,
+)
+from cpp_mujoco.ls_imagine.jump_labels import JumpLabeler, Resolved
 
 
 @dataclass

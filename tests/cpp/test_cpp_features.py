@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from cpp_mujoco.cognition import FeatureConfig, FeatureNormalizer, cosine_similarity
+from cpp_mujoco.cpp import FeatureConfig, FeatureNormalizer, cosine_similarity
 
 
 def test_first_feature_is_plain_l2_then_centred_by_running_mean():

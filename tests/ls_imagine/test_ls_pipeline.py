@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from cpp_mujoco.affordance.pipeline import AffordancePipeline
 from cpp_mujoco.affordance.score import ZoomWindow
+from cpp_mujoco.ls_imagine.pipeline import AffordancePipeline
 
 
 class FakePredictor:

@@ -19,10 +19,11 @@ from typing import Optional
 
 import numpy as np
 
+from cpp_mujoco.envs.spec import PHASES
+
 __all__ = ["PHASES", "EXPLORE", "APPROACH", "COMPLETE", "PhaseConfig", "PhaseController",
            "phase_index", "window_mean"]
 
-PHASES = ("explore", "approach", "complete")  # Eq. 1
 EXPLORE, APPROACH, COMPLETE = 0, 1, 2
 
 

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from cpp_mujoco.cognition import APPROACH, COMPLETE, EXPLORE, PhaseConfig, PhaseController
+from cpp_mujoco.cpp import APPROACH, COMPLETE, EXPLORE, PhaseConfig, PhaseController
 
 
 def feed(pc, rewards, sim=None):

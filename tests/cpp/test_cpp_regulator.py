@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from cpp_mujoco.cognition import Regulator, RegulatorConfig, jump_flag, peak_near_center
+from cpp_mujoco.cpp import Regulator, RegulatorConfig, jump_flag, peak_near_center
 
 
 def literal():

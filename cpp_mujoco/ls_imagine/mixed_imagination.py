@@ -41,8 +41,8 @@ from typing import Callable
 
 import torch
 
-from .behavior import ActorCritic, Trajectory
-from .rssm import Latent
+from cpp_mujoco.agent.behavior import ActorCritic, Trajectory
+from cpp_mujoco.agent.rssm import Latent
 
 Tensor = torch.Tensor
 

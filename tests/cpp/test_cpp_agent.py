@@ -9,11 +9,12 @@ import numpy as np
 import pytest
 import torch
 
-from cpp_mujoco.agent import CPPAgent, preset
-from cpp_mujoco.agent.long_term import affordance_channel
-from cpp_mujoco.agent.cpp import THETA_KEY, make_cpp_agent as make_agent
-from cpp_mujoco.cognition import CPP_AGENTS, CognitionConfig
-from cpp_mujoco.cognition.memory import context_dim
+from cpp_mujoco.agent import preset
+from cpp_mujoco.cpp import CPP_AGENTS, CognitionConfig
+from cpp_mujoco.cpp.agent import THETA_KEY, CPPAgent
+from cpp_mujoco.cpp.agent import make_cpp_agent as make_agent
+from cpp_mujoco.cpp.memory import context_dim
+from cpp_mujoco.ls_imagine.long_term import affordance_channel
 
 SIZE, B, T, A = 16, 2, 8, 12
 
@@ -117,7 +118,7 @@ def test_imagination_jumps_at_the_stored_theta(agent):
     """Eq. 12 in imagination: each start's threshold is the θ_t the cognition observer stored with
     that step (a mismatch between the key it writes and the one the agent reads once left every
     start at LS-Imagine's 0.5)."""
-    from cpp_mujoco.training.cognition_observer import COG_FIELDS
+    from cpp_mujoco.cpp.observer import COG_FIELDS
 
     assert THETA_KEY in COG_FIELDS                      # the observer stores what the agent reads
     data = agent.wm.preprocess(agent._to_torch(batch(agent)))

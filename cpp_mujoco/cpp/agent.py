@@ -7,7 +7,7 @@
     marked `conditioned` (reward and intrinsic reward here).
   * Eq. 14, memory- and phase-aware actor and critic: `ac_cond = [φ_t, c_t]`
     (`BehaviorConfig.cond_dim = 3 + context_dim`), with c_t the DMIS context vector of
-    `cpp_mujoco.cognition`: a pooled read of the retrieved and working memories of fixed size
+    `cpp_mujoco.cpp`: a pooled read of the retrieved and working memories of fixed size
     `context_dim(A) = 2A + 8` (32 for 12 actions, at every preset; docs/cognition.md).
     The core holds ac_cond fixed along each imagined trajectory.
   * Eq. 2's η(φ): w_explore(φ)/0.5 multiplies the actor's entropy coefficient, per imagination
@@ -30,20 +30,27 @@ from typing import Any
 import gymnasium as gym
 import torch
 
-from cpp_mujoco.cognition.memory import context_dim
-
-from .behavior import ActorCritic
-from .config import AgentConfig
-from .long_term import LongTermWorldModel, with_affordance, with_ls_heads
-from .mixed_imagination import LSActorCritic, LSTrajectory, decide_jump
-from .agent import Agent
-from .variants import LSImagineAgent, VariantConfig, _variant
-from .world_model import WorldModel
+from cpp_mujoco.agent.agent import Agent
+from cpp_mujoco.agent.behavior import ActorCritic
+from cpp_mujoco.agent.config import AgentConfig
+from cpp_mujoco.agent.world_model import WorldModel
+from cpp_mujoco.cpp.memory import context_dim
+from cpp_mujoco.cpp.stack import CPP_AGENTS
+from cpp_mujoco.ls_imagine.agent import LSImagineAgent, VariantConfig, _variant
+from cpp_mujoco.ls_imagine.long_term import (
+    LongTermWorldModel,
+    with_affordance,
+    with_ls_heads,
+)
+from cpp_mujoco.ls_imagine.mixed_imagination import (
+    LSActorCritic,
+    LSTrajectory,
+    decide_jump,
+)
 
 Tensor = torch.Tensor
 PHASE_DIM = 3  # explore / approach / complete (Eq. 16)
 CONDITIONED_HEADS = ("reward", "intrinsic")
-CPP_AGENTS = ("cpp", "cpp_no_pacc", "cpp_no_dmis", "cpp_no_umpr")
 THETA_KEY = "theta"  # replay / batch key of θ_t, written by the cognition observer
 
 

@@ -5,8 +5,13 @@ import torch
 
 from cpp_mujoco.agent import lambda_return
 from cpp_mujoco.agent.config import BehaviorConfig, MLPConfig
-from cpp_mujoco.agent.mixed_imagination import (LSActorCritic, LSTrajectory, decide_jump, delta_lambda_return,
-                                                geometric_sum)
+from cpp_mujoco.ls_imagine.mixed_imagination import (
+    LSActorCritic,
+    LSTrajectory,
+    decide_jump,
+    delta_lambda_return,
+    geometric_sum,
+)
 
 GAMMA, LAM = 0.9, 0.5
 REWARD = torch.tensor([[1.0, 2.0]], dtype=torch.float64)

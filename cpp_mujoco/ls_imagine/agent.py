@@ -29,16 +29,27 @@ from typing import Any, Literal
 import gymnasium as gym
 import torch
 
-from .agent import Agent, PolicyState
-from .behavior import ActorCritic
-from .config import AgentConfig, from_dict, to_dict
-from .long_term import LongTermWorldModel, LSImagineConfig, with_affordance, with_ls_heads
-from .mixed_imagination import JumpFn, LSActorCritic, LSTrajectory, decide_jump, mixed_imagine
-from .rssm import Latent
-from .world_model import WorldModel
+from cpp_mujoco.agent.agent import Agent, PolicyState
+from cpp_mujoco.agent.behavior import ActorCritic
+from cpp_mujoco.agent.config import AgentConfig, to_dict
+from cpp_mujoco.agent.rssm import Latent
+from cpp_mujoco.agent.world_model import WorldModel
+
+from .long_term import (
+    LongTermWorldModel,
+    LSImagineConfig,
+    with_affordance,
+    with_ls_heads,
+)
+from .mixed_imagination import (
+    JumpFn,
+    LSActorCritic,
+    LSTrajectory,
+    decide_jump,
+    mixed_imagine,
+)
 
 Tensor = torch.Tensor
-AGENTS = ("dreamerv3", "ls_imagine")  # the CPP agents: `cpp.make_cpp_agent`
 
 
 @dataclass(frozen=True)
@@ -146,17 +157,9 @@ class LSImagineAgent(DreamerV3Agent):
 
 def make_agent(agent_name: str, obs_space: gym.spaces.Dict, act_space: gym.spaces.Discrete,
                config: AgentConfig | VariantConfig) -> DreamerV3Agent:
-    """Build the named agent (one of AGENTS); see the module docstring."""
-    if agent_name not in AGENTS:
-        raise ValueError(f"unknown agent {agent_name!r}; expected one of {AGENTS}")
-    variant = _variant(agent_name, config)
-    cls = LSImagineAgent if agent_name == "ls_imagine" else DreamerV3Agent
-    return cls(obs_space, act_space, variant)
-
-
-def variant_to_dict(variant: VariantConfig) -> dict[str, Any]:
-    return to_dict(variant)
-
-
-def variant_from_dict(data: dict[str, Any]) -> VariantConfig:
-    return from_dict(VariantConfig, data)
+    """Build "dreamerv3" or "ls_imagine" (the CPP agents: `cpp_mujoco.cpp.agent.make_cpp_agent`);
+    see the module docstring."""
+    classes = {cls.agent_name: cls for cls in (DreamerV3Agent, LSImagineAgent)}
+    if agent_name not in classes:
+        raise ValueError(f"unknown agent {agent_name!r}; expected one of {tuple(classes)}")
+    return classes[agent_name](obs_space, act_space, _variant(agent_name, config))

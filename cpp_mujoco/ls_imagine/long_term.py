@@ -53,9 +53,9 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from .config import AgentConfig, HeadConfig, MLPConfig
-from .rssm import Latent, kl_loss
-from .world_model import WorldModel
+from cpp_mujoco.agent.config import AgentConfig, HeadConfig, MLPConfig
+from cpp_mujoco.agent.rssm import Latent, kl_loss
+from cpp_mujoco.agent.world_model import WorldModel
 
 Tensor = torch.Tensor
 
@@ -276,7 +276,7 @@ class LongTermWorldModel(WorldModel):
 
     def loss(self, data: dict[str, Tensor]) -> tuple[Tensor, Latent, dict[str, Tensor]]:
         for key in ("jump", "delta", "long_return") + (("intrinsic",) if "intrinsic" in self.heads else ()):
-            assert key in data, f"ls_imagine batches need {key!r} (see cpp_mujoco.agent.long_term)"
+            assert key in data, f"ls_imagine batches need {key!r} (see cpp_mujoco.ls_imagine.long_term)"
         data = dict(data)
         data.update(self._masks(data))
         for key, mask_key in LABEL_MASKS.items():  # masked labels -> 0, so NaN placeholders are harmless

@@ -1,4 +1,4 @@
-"""The CPP cognition stack (PACC, DMIS, UMPR; `cpp_mujoco.cognition`) as a training-loop observer.
+"""The CPP cognition stack (PACC, DMIS, UMPR; `cpp_mujoco.cpp`) as a training-loop observer.
 
 `CognitionObserver` composes the LS-Imagine `AffordanceObserver` (maps, score s_t, zoom, intrinsic
 reward, jump labels; all its fields and its "affordance" policy key are kept) with one
@@ -46,11 +46,11 @@ import gymnasium as gym
 import numpy as np
 
 from cpp_mujoco.affordance.score import affordance_score
-from cpp_mujoco.agent.cpp import THETA_KEY
-from cpp_mujoco.cognition import CognitionBatch, CognitionConfig
-from cpp_mujoco.cognition.memory import context_dim, observation_rmse
-from cpp_mujoco.cognition.regulator import jump_flag
-from cpp_mujoco.training.agents import Observer
+from cpp_mujoco.core.interfaces import Observer
+from cpp_mujoco.cpp import CognitionBatch, CognitionConfig
+from cpp_mujoco.cpp.agent import THETA_KEY
+from cpp_mujoco.cpp.memory import context_dim, observation_rmse
+from cpp_mujoco.cpp.regulator import jump_flag
 
 PHASE_DIM = 3
 COG_FIELDS = ("phase", THETA_KEY, "uncertainty", "entropy_scale", "cpp_jump")

@@ -6,9 +6,21 @@ import math
 import numpy as np
 import pytest
 
-from cpp_mujoco.cognition import (APPROACH, EXPLORE, CognitionBatch, CognitionConfig, DualMemory, EpisodicMemory,
-                                  MemoryConfig, Regulator, RegulatorConfig, cognitive_reward, context_layout,
-                                  jump_flag, peak_near_center)
+from cpp_mujoco.cpp import (
+    APPROACH,
+    EXPLORE,
+    CognitionBatch,
+    CognitionConfig,
+    DualMemory,
+    EpisodicMemory,
+    MemoryConfig,
+    Regulator,
+    RegulatorConfig,
+    cognitive_reward,
+    context_layout,
+    jump_flag,
+    peak_near_center,
+)
 
 A = 12
 E1 = np.array([1.0, 0.0, 0.0], dtype=np.float32)

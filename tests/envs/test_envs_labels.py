@@ -3,8 +3,13 @@
 import numpy as np
 import pytest
 
-from cpp_mujoco.affordance.labels import LABEL_STYLES, LabelStyle, affordance_label, label_style
 from cpp_mujoco.affordance.score import affordance_score
+from cpp_mujoco.envs.labels import (
+    LABEL_STYLES,
+    LabelStyle,
+    affordance_label,
+    label_style,
+)
 
 REACH = 4.5
 

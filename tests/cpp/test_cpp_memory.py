@@ -4,9 +4,19 @@ import math
 import numpy as np
 import pytest
 
-from cpp_mujoco.cognition import (APPROACH, COMPLETE, EXPLORE, DualMemory, EpisodicMemory, MemoryConfig,
-                                  context_dim, context_layout, observation_rmse, surprise,
-                                  working_memory_attention)
+from cpp_mujoco.cpp import (
+    APPROACH,
+    COMPLETE,
+    EXPLORE,
+    DualMemory,
+    EpisodicMemory,
+    MemoryConfig,
+    context_dim,
+    context_layout,
+    observation_rmse,
+    surprise,
+    working_memory_attention,
+)
 
 
 def unit_with_cos(c):

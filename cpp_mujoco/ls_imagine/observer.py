@@ -40,8 +40,8 @@ import gymnasium as gym
 import numpy as np
 
 from cpp_mujoco.affordance.score import INTRINSIC_SCALE, SIGMA_FRAC, IntrinsicReward
-from cpp_mujoco.training.agents import Observer
-from cpp_mujoco.training.jump_labels import discounted_mean
+from cpp_mujoco.core.interfaces import Observer
+from cpp_mujoco.ls_imagine.jump_labels import discounted_mean
 
 LABEL_FIELDS = ("intrinsic", "jump", "jump_mask", "delta", "long_return", "long_mask")
 
@@ -57,8 +57,8 @@ class AffordanceObserver(Observer):
                  intrinsic_scale: float = INTRINSIC_SCALE, intrinsic_reward: str = "gated",
                  intrinsic_sigma: float = SIGMA_FRAC, zoomed_std: float | None = 2.0):
         from cpp_mujoco.affordance import task_index
-        from cpp_mujoco.affordance.pipeline import AffordancePipeline
         from cpp_mujoco.affordance.predictor import AffordancePredictor
+        from cpp_mujoco.ls_imagine.pipeline import AffordancePipeline
 
         self.task = task.split("/")[-1]
         task_index(self.task)  # validate

@@ -8,10 +8,10 @@ import pytest
 import torch
 
 from cpp_mujoco.agent import preset
-from cpp_mujoco.agent.long_term import LSImagineConfig, affordance_channel
-from cpp_mujoco.agent.mixed_imagination import mixed_imagine
 from cpp_mujoco.agent.rssm import Latent, kl_loss
-from cpp_mujoco.agent.variants import LSImagineAgent, VariantConfig, make_agent
+from cpp_mujoco.ls_imagine.agent import LSImagineAgent, VariantConfig, make_agent
+from cpp_mujoco.ls_imagine.long_term import LSImagineConfig, affordance_channel
+from cpp_mujoco.ls_imagine.mixed_imagination import mixed_imagine
 
 SIZE, B, T, A = 16, 2, 8, 12
 

@@ -7,11 +7,11 @@ import types
 import numpy as np
 import pytest
 
-from cpp_mujoco.agent.cpp import THETA_KEY
-from cpp_mujoco.cognition import CognitionConfig
-from cpp_mujoco.training.affordance_observer import AffordanceObserver
-from cpp_mujoco.training.cognition_observer import CognitionObserver
-from cpp_mujoco.training.jump_labels import JumpLabeler
+from cpp_mujoco.cpp import CognitionConfig
+from cpp_mujoco.cpp.agent import THETA_KEY
+from cpp_mujoco.cpp.observer import CognitionObserver
+from cpp_mujoco.ls_imagine.jump_labels import JumpLabeler
+from cpp_mujoco.ls_imagine.observer import AffordanceObserver
 
 SIZE = 8
 

@@ -9,7 +9,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
-from cpp_mujoco.training.jump_labels import JumpLabeler, Resolved, RunningStats  # noqa: E402
+from cpp_mujoco.ls_imagine.jump_labels import JumpLabeler, Resolved, RunningStats  # noqa: E402
 
 
 def _warm(lab: JumpLabeler, n: int = 2, p: float = 0.1, s: float = 0.1):
@@ -163,7 +163,7 @@ class _Replay:
 
 
 def test_observer_writes_reached_labels_and_masks_expired_ones():
-    from cpp_mujoco.training.affordance_observer import AffordanceObserver
+    from cpp_mujoco.ls_imagine.observer import AffordanceObserver
 
     # Jump at t=2 (target 0.5) is reached at t=4; jump at t=5 (target 0.95) expires at t=8 unreached.
     scores = [0.1, 0.1, 0.1, 0.2, 0.6, 0.1, 0.2, 0.2, 0.2, 0.2]

@@ -1,0 +1,160 @@
+"""Playing a policy for whole episodes: a batch of envs through one policy call per step, one
+held-out seed per episode, with the run's observers' evaluators (`Observer.evaluator`); the
+summary and the eval report. Used by the training loop's periodic evaluation and by
+`cpp_mujoco.evaluation` (`cpp-mujoco eval`)."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+import gymnasium as gym
+import numpy as np
+
+
+def evaluation_step(agent, evaluators: list, step: dict[str, np.ndarray], obs_keys: list[str], state,
+                    mode: str = "mode", predict: bool = False) -> tuple[np.ndarray, Any, dict[str, Any]]:
+    """One policy step of evaluation envs (`Observer.evaluator`'s protocol): the evaluators add
+    their fields to `step` (obs keys, is_first, action, reward), the agent acts on the env obs keys
+    plus their policy keys, then the evaluators see its info. Returns (action, state, agent_info)."""
+    for e in evaluators:
+        step.update(e.on_step(step, {}))
+    keys = list(obs_keys) + ["is_first"] + [k for e in evaluators for k in e.policy_keys]
+    predict = predict or any(e.needs_prediction for e in evaluators)
+    action, state, agent_info = agent.policy({k: step[k] for k in keys}, state, mode=mode, predict=predict)
+    for e in evaluators:
+        e.on_policy(step, agent_info)
+    return action, state, agent_info
+
+
+def run_episodes(agent, env_fn: Callable[[], gym.Env], seeds: list[int], parallel: int = 8,
+                 mode: str = "mode", observers: list | None = None, envs: list[gym.Env] | None = None,
+                 progress: bool = False) -> list[dict[str, Any]]:
+    """Play one episode per seed with `agent.policy(..., mode=mode)`, `parallel` envs batched
+    through the policy. Returns per-episode dicts (seed, success, steps, steps_to_success, return;
+    for envs that report ``info["target_distance"]``, also start_distance and closest_distance: m
+    from the eye to the nearest target at reset and at the episode's closest, and actions /
+    in_reach_actions: how often each action was taken in all and with a target in reach
+    (``phase_gt == "complete"``); they tell a failure that never came near a target from one that
+    reached it and did not act on it).
+    Pass `envs` to reuse already-built envs (their count sets the parallelism). `observers` are
+    the run's; the episodes use their evaluators (`Observer.evaluator`), which leave them untouched.
+    Evaluators see `step["active"]` (B,): False for a slot whose seeds ran out (it repeats a
+    placeholder observation until the last episode ends). `progress`: a progress bar on stderr
+    (episodes done, their success rate, env steps/s)."""
+    from cpp_mujoco.training.envs import max_steps
+
+    own = envs is None
+    envs = envs if envs is not None else [env_fn() for _ in range(max(1, min(parallel, len(seeds))))]
+    limit = max_steps(envs[0])
+    n = len(envs)
+    queue = list(seeds)
+    slot_seed: list[int | None] = [None] * n
+    ret = np.zeros(n)
+    length = np.zeros(n, np.int64)
+    results = []
+    obs_list: list[dict[str, np.ndarray] | None] = [None] * n
+    is_first = np.zeros(n, bool)
+    last_action, last_reward = np.zeros(n, np.int64), np.zeros(n, np.float32)  # as the training driver records
+    start_distance, closest = np.full(n, np.nan), np.full(n, np.nan)
+    reach_now = np.zeros(n, bool)                                    # a target in reach where the slot acts next
+    taken = np.zeros((n, envs[0].action_space.n), np.int64)      # actions taken in the episode
+    in_reach = np.zeros_like(taken)                                  # ... of them with a target in reach
+    evaluators = [o.evaluator(n) for o in observers or []]
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(seeds), unit="episode", desc="eval", leave=False, dynamic_ncols=True, mininterval=1.0)
+    t0, steps_played = time.time(), 0
+
+    def start(i: int) -> None:
+        if queue:
+            slot_seed[i] = queue.pop(0)
+            obs_list[i], info = envs[i].reset(seed=slot_seed[i])
+            start_distance[i] = closest[i] = info.get("target_distance", np.nan)
+            taken[i], in_reach[i] = 0, 0
+            reach_now[i] = info.get("phase_gt") == "complete"
+            ret[i], length[i], is_first[i] = 0.0, 0, True
+            last_action[i], last_reward[i] = 0, 0.0
+        else:
+            slot_seed[i] = None
+
+    for i in range(n):
+        start(i)
+    state = None
+    template = {k: v for k, v in obs_list[0].items()}
+    while any(s is not None for s in slot_seed):
+        batch = {k: np.stack([(o if o is not None else template)[k] for o in obs_list]) for k in template}
+        step = dict(batch)
+        step.update(is_first=is_first.copy(), action=last_action.copy(), reward=last_reward.copy(),
+                    is_terminal=np.zeros(n, bool), active=np.array([s is not None for s in slot_seed]))
+        action, state, _ = evaluation_step(agent, evaluators, step, list(template), state, mode)
+        is_first[:] = False
+        for i in range(n):
+            if slot_seed[i] is None:
+                continue
+            obs_list[i], r, term, trunc, info = envs[i].step(int(action[i]))
+            last_action[i], last_reward[i] = int(action[i]), r
+            ret[i] += r
+            length[i] += 1
+            closest[i] = min(closest[i], info.get("target_distance", np.nan))
+            taken[i, int(action[i])] += 1
+            in_reach[i, int(action[i])] += reach_now[i]        # chosen in the state before this step
+            reach_now[i] = info.get("phase_gt") == "complete"
+            if term or trunc:
+                success = bool(info.get("success", False))
+                results.append({"seed": int(slot_seed[i]), "success": success, "steps": int(length[i]),
+                                "steps_to_success": int(length[i]) if success else limit,
+                                "return": float(ret[i])})
+                if not np.isnan(start_distance[i]):
+                    results[-1].update(start_distance=float(start_distance[i]), closest_distance=float(closest[i]),
+                                       actions=taken[i].tolist(), in_reach_actions=in_reach[i].tolist())
+                if bar is not None:
+                    bar.update(1)
+                start(i)
+            steps_played += 1
+        if bar is not None:   # episodes take minutes: the steps/s shows it is moving before one ends
+            wins = sum(e["success"] for e in results)
+            rate = f"{100 * wins / len(results):.0f}%" if results else "-"
+            bar.set_postfix_str(f"success={rate} steps={steps_played} "
+                                f"sps={steps_played / max(time.time() - t0, 1e-9):.0f}", refresh=False)
+            bar.update(0)
+    if bar is not None:
+        bar.close()
+    if own:
+        for env in envs:
+            env.close()
+    return sorted(results, key=lambda r: r["seed"])
+
+
+def summarize(results: list[dict[str, Any]], limit: int | None = None) -> dict[str, float]:
+    return {"success_rate": 100.0 * float(np.mean([r["success"] for r in results])),
+            "steps_to_success": float(np.mean([r["steps_to_success"] for r in results])),
+            "return": float(np.mean([r["return"] for r in results])),
+            "length": float(np.mean([r["steps"] for r in results])),
+            "episodes": len(results)}
+
+
+def write_report(out: Path, cfg, checkpoint, env_steps: int, episodes: int, mode: str, limit: int,
+                 summary: dict[str, Any], per_episode: list[dict[str, Any]], seconds: float,
+                 split: str = "test") -> dict[str, Any]:
+    """The eval JSON of a run (atomically written). It records torch's thread count, which sets the
+    order of float reductions and so can change which action is the mode: a rerun reproduces a
+    report's episodes under the same count."""
+    import torch
+
+    from cpp_mujoco.training.envs import eval_seeds
+
+    report = {"run": str(cfg.logdir), "task": cfg.task, "agent": cfg.agent, "seed": cfg.seed,
+              "preset": cfg.preset, "checkpoint": str(checkpoint), "env_steps": int(env_steps),
+              "protocol": {"episodes": episodes, "mode": mode, "split": split,
+                           "seeds": f"{eval_seeds(1, split)[0]}+k (held out)", "torch_threads": torch.get_num_threads(),
+                           "max_steps": limit, "spawn_distance": cfg.spawn_distance},
+              **summary, "seconds": seconds, "per_episode": per_episode}
+    tmp = out.with_suffix(".tmp")
+    tmp.write_text(json.dumps(report, indent=2))
+    tmp.replace(out)
+    return report
