@@ -1,4 +1,4 @@
-"""Affordance U-Net quality per task on held-out seeds (DESIGN 4.2).
+"""Affordance U-Net quality per task on held-out seeds (docs/design.md "Affordance map").
 
     python benchmarks/affordance_quality.py [--data /tmp/affordance_data/heldout_*.npz] [--weights PATH]
 

@@ -4,7 +4,8 @@
         --checkpoints runs/learning/HarvestLog-v0-cpp-0 --checkpoint-episodes 5
 
 The learning runs (docs/learning.md) never collect a success, so their only reward is the gated
-intrinsic one, r_int = 0.01 s_t when the affordance score s_t beats the episode's best (DESIGN 4.2).
+intrinsic one, r_int = 0.01 s_t when the affordance score s_t beats the episode's best
+(docs/design.md "Affordance score and intrinsic reward").
 This measures, per policy, what that signal can be: the closest approach to a target, the largest
 distance from the spawn point, the fraction of steps whose U-Net score exceeds 0.05, and the
 episode's summed intrinsic reward. Policies: the scripted oracle, the uniform random policy, the
@@ -129,7 +130,7 @@ def score_by_distance(rows: list[dict]) -> list[dict]:
 def markdown(task: str, summary: list[dict], profile: list[dict], command: str) -> str:
     md = [f"# Exploration and affordance signal: {task}\n", f"Command: `{command}`\n",
           f"Signal: U-Net affordance score s_t > {SIGNAL}; intrinsic = the gated 0.01 s_t reward summed "
-          "over the episode (DESIGN 4.2).\n",
+          "over the episode (docs/design.md \"Affordance score and intrinsic reward\").\n",
           "| policy | episodes | success (%) | closest to a target (m, median) | farthest from spawn (m, median) "
           "| episodes with a signal (%) | steps with a signal (%) | intrinsic reward / episode |",
           "|---|---|---|---|---|---|---|---|"]

@@ -1,4 +1,4 @@
-"""Jump statistics of LS-Imagine's affordance pipeline on oracle and random rollouts (DESIGN 4.2).
+"""Jump statistics of LS-Imagine's affordance pipeline on oracle and random rollouts (docs/design.md "Jump labels").
 
     python benchmarks/jump_stats.py --episodes 10 --max-steps 300
 

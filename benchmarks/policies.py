@@ -1,4 +1,4 @@
-"""Calibration of every task: oracle and uniform-random success over many seeds (DESIGN 3.3).
+"""Calibration of every task: oracle and uniform-random success over many seeds (docs/design.md "The five tasks").
 
     python benchmarks/policies.py --episodes 100
 

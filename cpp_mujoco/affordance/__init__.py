@@ -1,4 +1,4 @@
-"""Affordance maps for the LS-Imagine / CPP agents (DESIGN 4.2).
+"""Affordance maps for the LS-Imagine / CPP agents (docs/design.md "Affordance map").
 
 - :mod:`.dataset`: collect (frame, simulator label) pairs from random and oracle rollouts.
 - :mod:`.unet`: a compact task-conditioned U-Net (FiLM on a learned task embedding).

@@ -1,4 +1,4 @@
-"""Collect (frame, affordance label) pairs for training the affordance U-Net (DESIGN 4.2).
+"""Collect (frame, affordance label) pairs for training the affordance U-Net (docs/design.md "Affordance map").
 
 Frames come from two kinds of rollouts, so that the data holds both near-target frames and
 exploration frames (mostly empty labels):

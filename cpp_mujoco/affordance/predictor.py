@@ -5,7 +5,7 @@
                                                        # (MineIronOre frames go to its own model)
     maps = pred.predict(obs["rgb"][None], "HarvestLog-v0")   # (1, 64, 64) float32 in [0, 1]
 
-    oracle = AffordancePredictor.oracle()              # DESIGN 4.2 ``oracle`` affordance mode
+    oracle = AffordancePredictor.oracle()              # the ``oracle`` mode, docs/design.md "Affordance map"
     maps = oracle.predict(obs["rgb"][None], 0, envs=[env])  # env.unwrapped.affordance_label()
 
 ``task_ids`` may be one task for the whole batch or one per frame, each an index into

@@ -1,4 +1,5 @@
-"""Affordance score, intrinsic reward (gated or potential-based), concentration and the virtual zoom-in (DESIGN 4.2).
+"""Affordance score, intrinsic reward (gated or potential-based), concentration and the virtual zoom-in
+(docs/design.md "Affordance score and intrinsic reward").
 
 Pure numpy; every function takes a map ``M`` of shape ``(H, W)`` (or ``(..., H, W)`` where
 stated) with values in [0, 1]. Conventions (also in docs/affordance.md):
@@ -19,7 +20,7 @@ from typing import NamedTuple
 import numpy as np
 
 INTRINSIC_SCALE = 0.01
-SIGMA_FRAC = 0.5  # the centre Gaussian's sigma as a fraction of the frame (DESIGN 4.2)
+SIGMA_FRAC = 0.5  # the centre Gaussian's sigma as a fraction of the frame (docs/design.md "Affordance score and intrinsic reward")
 
 
 # ---- affordance score ---------------------------------------------------------------------------
@@ -54,7 +55,7 @@ INTRINSIC_REWARDS = ("gated", "potential")
 class IntrinsicReward:
     """The affordance intrinsic reward, one state per env.
 
-    ``kind="gated"`` (DESIGN 4.2, LS-Imagine's gating): ``r_int = scale * s_t`` when ``s_t`` is
+    ``kind="gated"`` (LS-Imagine's gating, the default): ``r_int = scale * s_t`` when ``s_t`` is
     strictly greater than the best score seen so far in the episode, else 0; the best starts at 0
     on :meth:`reset`, so the first positive score of an episode is rewarded and a zero map never is.
 

@@ -1,4 +1,4 @@
-"""Offline training of the affordance U-Net on collected (frame, label) data (DESIGN 4.2).
+"""Offline training of the affordance U-Net on collected (frame, label) data (docs/design.md "Affordance map").
 
 Loss: binary cross-entropy of the sigmoid map against the soft simulator labels (per pixel), with
 target pixels (label > ``pos_threshold``) weighted ``pos_weight`` times so that small, far targets

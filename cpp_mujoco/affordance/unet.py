@@ -1,4 +1,4 @@
-"""A compact task-conditioned U-Net for affordance maps (DESIGN 4.2).
+"""A compact task-conditioned U-Net for affordance maps (docs/design.md "Affordance map").
 
 One model serves all five tasks: a learned task embedding (one row per entry of
 :data:`cpp_mujoco.affordance.TASKS`, i.e. one per prompt) modulates every block by FiLM

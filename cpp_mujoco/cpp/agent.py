@@ -1,4 +1,4 @@
-"""CPP agent: LS-Imagine + the cognition stack's conditioning (DESIGN 4.3).
+"""CPP agent: LS-Imagine + the cognition stack's conditioning (docs/design.md "Phase and memory conditioning").
 
 `CPPAgent(LSImagineAgent)` adds, on top of the long short-term imagination agent:
 
@@ -8,7 +8,7 @@
   * Eq. 14, memory- and phase-aware actor and critic: `ac_cond = [φ_t, c_t]`
     (`BehaviorConfig.cond_dim = 3 + context_dim`), with c_t the DMIS context vector of
     `cpp_mujoco.cpp`: a pooled read of the retrieved and working memories of fixed size
-    `context_dim(A) = 2A + 8` (32 for 12 actions, at every preset; docs/cognition.md).
+    `context_dim(A) = 2A + 8` (32 for 12 actions, at every preset; docs/cpp.md).
     The core holds ac_cond fixed along each imagined trajectory.
   * Eq. 2's η(φ): w_explore(φ)/0.5 multiplies the actor's entropy coefficient, per imagination
     start, from the batch key "entropy_scale" (B, T) -> `Trajectory.entropy_scale` (N,).
@@ -87,7 +87,7 @@ class CPPAgent(LSImagineAgent):
                        ) -> tuple[WorldModel, ActorCritic]:
         n = int(act_space.n)
         wm = LongTermWorldModel(obs_space, n, config.world_model, self.variant.ls)
-        # The cognition features f(o) are the encoder's embeddings (docs/cognition.md item 18).
+        # The cognition features f(o) are the encoder's embeddings (docs/cpp.md item 18).
         self.embed_dim = int(wm.encoder.out_dim)
         behavior = LSActorCritic(wm.feat_dim, n, config.behavior, config.world_model.bins,
                                  return_end=self.variant.ls.return_end)
@@ -108,7 +108,7 @@ class CPPAgent(LSImagineAgent):
     def _imagine_for_training(self, post, data: dict[str, Tensor]) -> LSTrajectory:
         traj = super()._imagine_for_training(post, data)
         if "entropy_scale" in data:
-            # Eq. 2 / docs/cognition.md item 17: η(φ) = w_explore(φ)/0.5 scales the entropy bonus.
+            # Eq. 2 / docs/cpp.md item 17: η(φ) = w_explore(φ)/0.5 scales the entropy bonus.
             n = traj.feat.shape[0]
             traj.entropy_scale = data["entropy_scale"].reshape(n).float()
         return traj

@@ -18,7 +18,7 @@ Per env step, with f = f(o_t) (unit-norm feature, see ``features.py``)::
     mem.write(f, a_t, r_t, s_t, phi_t)   # working memory push + Eq. 7 episodic write
 
 Context vector layout (A = action dim), size ``context_dim(A) = 2 A + 8`` whatever the feature
-dim (docs/cognition.md "Context vector c")::
+dim (docs/cpp.md "Context vector c")::
 
     [0]               mean e.r of the retrieved memories R_t (Eq. 22)
     [1, 4)            phase mix of R_t: fraction of retrieved memories in explore / approach / complete
@@ -89,7 +89,8 @@ PROGRESS_SIMILARITIES = ("max_cos", "reward_weighted")
 
 # --------------------------------------------------------------------- pure helpers
 def observation_rmse(obs: np.ndarray, obs_pred: np.ndarray, batch: bool = False) -> np.ndarray | float:
-    """epsilon_o of Eqs. 9 / 19 / 23: RMSE between o_t and o_hat_t on [0, 1] pixels (DESIGN 4.3).
+    """epsilon_o of Eqs. 9 / 19 / 23: RMSE between o_t and o_hat_t on [0, 1] pixels
+    (docs/design.md "PACC, DMIS and UMPR").
 
     uint8 inputs are divided by 255.  ``batch=True``: the first axis is the env axis, returns (N,).
     """

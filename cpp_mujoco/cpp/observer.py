@@ -191,7 +191,7 @@ class CognitionObserver(Observer):
         self._observed = True
 
     def relabel(self, replay, source: dict[str, Any]) -> None:
-        # wm_cond / ac_cond / cpp_jump come from DESIGN's score and the cognition stack, which a
+        # wm_cond / ac_cond / cpp_jump come from the default-sigma score and the cognition stack, which a
         # warm start does not change; the affordance fields may (another intrinsic reward).
         self.aff.relabel(replay, source)
 

@@ -6,7 +6,7 @@ One :class:`PhaseController` per env.  Per env step (after the observation o_t a
     pacc.one_hot(), pacc.entropy_scale, pacc.theta_base      # eta(phi), Eq. 2
     pacc.changed                                             # I[phi_t != phi_{t-1}] for Eq. 19
 
-``cognitive_reward`` is r^c_t = r_ext + affordance score (DESIGN 4.3); ``memory_similarity`` is
+``cognitive_reward`` is r^c_t = r_ext + affordance score (docs/design.md "Cognitive reward r^c"); ``memory_similarity`` is
 max_e cos(f(o_t), f(e.o)) over the episodic memory (None when it is empty or DMIS is off).
 Call ``reset()`` at the start of every episode (the phase returns to explore).
 """

@@ -6,7 +6,7 @@ One :class:`Regulator` per env.  Per env step::
     theta = reg.update(cognitive_reward, obs_error, reward_error, theta_base)  # Eqs. 23-28
     j = reg.jump(affordance_map)                                               # Eq. 12
 
-``cognitive_reward`` is the regulator's r^c_t (docs/cognition.md: the affordance score rescaled to
+``cognitive_reward`` is the regulator's r^c_t (docs/cpp.md: the affordance score rescaled to
 [0, 1] by the net's range, so Eqs. 26-28's 0.05 / 0.2 thresholds see a signal),
 ``obs_error`` epsilon_o (RMSE on [0, 1] pixels), ``reward_error`` |r_t - r_hat_t|,
 ``theta_base`` the PACC base threshold theta_base(phi_t).
@@ -99,7 +99,7 @@ def peak_near_center(aff_map: np.ndarray, tolerance: float) -> bool:
 
 
 def jump_flag(aff_map: np.ndarray, theta: float, tolerance: float) -> bool:
-    """Eq. 12: j_t = I[max(M_t) > theta_t] and the peak is near the image centre (DESIGN 4.3)."""
+    """Eq. 12: j_t = I[max(M_t) > theta_t] and the peak is near the image centre (docs/design.md "Jump flag")."""
     M = np.asarray(aff_map)
     return bool(float(M.max()) > theta and peak_near_center(M, tolerance))
 

@@ -16,7 +16,8 @@ Per env step, for all N envs at once::
     cog.reset(env_ids)            # when those envs start a new episode (after commit)
 
 ``observe`` inputs, all with a leading env axis N: ``embedding`` (N, D) encoder embedding (detached);
-``reward`` (N,) extrinsic reward r_t that arrived with o_t; ``affordance_score`` (N,) s_t of DESIGN 4.2;
+``reward`` (N,) extrinsic reward r_t that arrived with o_t; ``affordance_score`` (N,) s_t
+(docs/design.md "Affordance score and intrinsic reward");
 ``reward_pred`` (N,) the world model prior's r_hat_t for this step; ``obs_error`` (N,) epsilon_o
 (:func:`observation_rmse` of o_t and the prior's o_hat_t); ``affordance_map`` (N, H, W) in [0, 1] or None.
 A terminal observation may be observed and committed with ``actions=None`` (zero action vector) so the
@@ -60,7 +61,7 @@ class CognitionConfig:
 
     @classmethod
     def for_agent(cls, agent: str = "cpp", **overrides) -> "CognitionConfig":
-        """Defaults (Table 5 + DESIGN 4.3) with the ablation switches of ``agent`` applied."""
+        """Defaults (Table 5 + docs/design.md "CPP layer") with the ablation switches of ``agent`` applied."""
         if agent not in CPP_AGENTS:
             raise ValueError(f"cognition is only used by {CPP_AGENTS}, not {agent!r}")
         cfg = cls(**overrides)
@@ -150,7 +151,7 @@ class CognitionBatch:
         r = np.asarray(reward, dtype=np.float64).reshape(N)
         score = np.asarray(affordance_score).reshape(N)
         rc = cognitive_reward(r, score, self.cfg.score_range)
-        reg_range = self.cfg.regulator.score_range   # UMPR's own scale (docs/cognition.md item 15)
+        reg_range = self.cfg.regulator.score_range   # UMPR's own scale (docs/cpp.md item 15)
         rc_reg = rc if reg_range is None else cognitive_reward(r, score, reg_range)
         r_hat = np.asarray(reward_pred, dtype=np.float64).reshape(N)
         r_err = np.abs(r - r_hat)

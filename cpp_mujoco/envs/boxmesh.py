@@ -1,8 +1,8 @@
 """Many axis-aligned boxes drawn as one mesh: the trick that keeps CPU rendering fast.
 
 Mesa's llvmpipe is bound by draw calls, so hundreds of trunks drawn as separate geoms cost ~3x as
-much as the same boxes merged into one mesh (DESIGN 3.5). A :class:`BoxMesh` owns a fixed number of
-box *slots*; each episode writes new corner positions into ``model.mesh_vert`` and the renderer
+much as the same boxes merged into one mesh (docs/design.md "Rendering and speed"). A :class:`BoxMesh`
+owns a fixed number of box *slots*; each episode writes new corner positions into ``model.mesh_vert`` and the renderer
 re-uploads the mesh. Unused slots collapse to a point, which rasterises nothing.
 """
 

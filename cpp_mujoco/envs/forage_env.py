@@ -1,4 +1,5 @@
-"""The Gymnasium environment: a first-person forager in a procedural MuJoCo world (DESIGN 3.1-3.2)."""
+"""The Gymnasium environment: a first-person forager in a procedural MuJoCo world
+(docs/design.md "The forager", "Observations, reward and info")."""
 
 from __future__ import annotations
 
@@ -301,7 +302,7 @@ class ForageEnv(gym.Env):
         """Simulator affordance label for the current frame: (H, W) float32 in [0, 1].
 
         Pixels showing a target object, weighted by closeness (1 within reach, decaying beyond),
-        Gaussian-blurred (DESIGN 3.2, 4.2); ``style`` picks the per-pixel form (``reach``) or
+        Gaussian-blurred (docs/design.md "Affordance map"); ``style`` picks the per-pixel form (``reach``) or
         virtual zoom-in windows (``zoom``), see :mod:`cpp_mujoco.envs.labels`.
         For training the affordance model only; never an agent input.
         """

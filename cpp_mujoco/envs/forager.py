@@ -20,7 +20,7 @@ ACTIONS: tuple[str, ...] = (
     "noop", "attack", "pitch_down", "pitch_up", "yaw_left", "yaw_right",
     "forward", "back", "strafe_left", "strafe_right", "jump_forward", "use",
 )
-"""The LS-Imagine action set, in its order (DESIGN 3.1)."""
+"""The LS-Imagine action set, in its order (docs/design.md "The forager")."""
 
 EYE_HEIGHT = 1.62  # m above the feet, as in Minecraft
 RADIUS = 0.3

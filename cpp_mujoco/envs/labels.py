@@ -1,7 +1,7 @@
 """Simulator affordance labels: from a target segmentation and a depth map to a map in [0, 1].
 
 MineCLIP does not exist for MuJoCo, so the U-Net's training labels come from the simulator
-(DESIGN 4.2). Two styles, chosen by name (``cpp-mujoco affordance collect --label-style``):
+(docs/design.md "Affordance map"). Two styles, chosen by name (``cpp-mujoco affordance collect --label-style``):
 
 - ``"reach"`` (the default, what the shipped ``unet.pt`` learned): each target pixel weighted by
   its closeness, 1 within reach and ``exp(-(d - reach) / decay)`` beyond, Gaussian-blurred by one

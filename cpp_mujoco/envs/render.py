@@ -1,4 +1,4 @@
-"""Offscreen rendering with one persistent GL context per env (DESIGN 3.5).
+"""Offscreen rendering with one persistent GL context per env (docs/design.md "Rendering and speed").
 
 ``dm_control``'s ``Physics.render`` allocates a scene per call; here the context, scene and camera
 live as long as the env. The first-person view is a free camera placed at the forager's eye, so the

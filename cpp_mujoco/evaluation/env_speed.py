@@ -2,8 +2,8 @@
 
 For each task, a single env takes uniform-random actions; after every step the same view is
 rendered again with no physics or game logic: that is the "bare render of the same scene" the
-step is compared with (DESIGN 3.5 asks for step <= 1.25x render). Resets are timed too; they
-never recompile (the model's structure is fixed per task), so their cost is re-layout + upload.
+step is compared with (docs/design.md "Rendering and speed" asks for step <= 1.25x render).
+Resets are timed too; they never recompile (the model's structure is fixed per task), so their cost is re-layout + upload.
 Vector envs (sync and async, 2 envs) report total steps/s.
 """
 

@@ -1,4 +1,4 @@
-"""Jump-label bookkeeping for LS-Imagine's long-term branch (DESIGN 4.2), one object per env.
+"""Jump-label bookkeeping for LS-Imagine's long-term branch (docs/design.md "Jump labels"), one object per env.
 
 Pure numpy bookkeeping: the caller computes maps and scores (``cpp_mujoco.affordance``), this
 object decides when to zoom, flags jumps, and resolves each jump's (Delta, G) as later steps arrive.

@@ -1,4 +1,4 @@
-"""LS-Imagine's long-term branch of the world model (DESIGN 4.2; LS-Imagine, Li et al. 2024).
+"""LS-Imagine's long-term branch of the world model (docs/design.md "Long-term world model"; LS-Imagine, Li et al. 2024).
 
 The world model gets a 13th world-model-only action, the **jump action** (index `act_space.n`,
 `RSSMConfig.extra_actions = 1`). From the posterior state s_t of a step, one prior step with the
@@ -66,7 +66,7 @@ LABEL_MASKS = {"jump": "jump_mask", "delta": "long_mask", "long_return": "long_m
 
 @dataclass(frozen=True)
 class LSImagineConfig:
-    """LS-Imagine's knobs (DESIGN 4.2). The network sizes come from the core `AgentConfig`."""
+    """LS-Imagine's knobs (docs/design.md "LS-Imagine layer"). The network sizes come from the core `AgentConfig`."""
 
     # Add the affordance map as a 4th image channel ("affordance" obs key, (H, W, 1) uint8).
     affordance_channel: bool = True
@@ -92,7 +92,7 @@ class LSImagineConfig:
     delta_scale: float = 1.0
     long_return_scale: float = 1.0
     # Where the continuation enters the Δ-aware return (see mixed_imagination.delta_lambda_return):
-    # "arrival" (the core's convention, reduces to `lambda_return`) or "start" (DESIGN's literal
+    # "arrival" (the core's convention, reduces to `lambda_return`) or "start" (the literal
     # (1 - e_t) outer factor).
     return_end: Literal["arrival", "start"] = "arrival"
 

@@ -1,4 +1,5 @@
-"""LS-Imagine's mixed long short-term imagination and the Δ-aware lambda return (DESIGN 4.2).
+"""LS-Imagine's mixed long short-term imagination and the Δ-aware lambda return
+(docs/design.md "Mixed imagination and the Δ-aware return").
 
 Mixed imagination (vectorised over the N starts, no per-sample Python loops). At imagined step t
 with state s_t:
@@ -10,13 +11,13 @@ with state s_t:
   s_{t+1} = prior step (s'_t if jump_t else s_t, a_t)     a jump = long-term transition + one ordinary step
   Δ_t = delta head([f_t, f'_t]) where jump_t, else 1;  G_t = long_return head([f_t, f'_t]) where jump_t, else 0
 
-Δ-aware lambda return (DESIGN 4.2, after LS-Imagine's Eq. for jumpy imagination), with rewards
+Δ-aware lambda return (docs/design.md "Mixed imagination and the Δ-aware return", after LS-Imagine's Eq. for jumpy imagination), with rewards
 r_{t+1} (extrinsic + intrinsic heads at s_{t+1}), values v_t, continues c_t (c_0 the real step's)
 and R_H = v_H:
 
   Ĝ_t = G_t * sum_{k=0}^{Δ_t - 2} gamma^k = G_t (1 - gamma^(Δ_t - 1)) / (1 - gamma)   (G: mean -> sum)
 
-  "start"   (DESIGN's literal form, e_t = 1 - c_t the end flag of s_t):
+  "start"   (the literal form, e_t = 1 - c_t the end flag of s_t):
       R_t = (1 - e_t) [gamma^(Δ_t - 1) r_{t+1} + Ĝ_t + gamma^(Δ_t) ((1 - lam) v_{t+1} + lam R_{t+1})]
   "arrival" (default; the core's convention, where a state's own end flag is carried by the loss
              weights w_t and the bootstrap of s_{t+1} is gated by its continue c_{t+1}):
@@ -56,7 +57,7 @@ def geometric_sum(gamma: float, n: Tensor) -> Tensor:
 
 def delta_lambda_return(reward: Tensor, value: Tensor, cont: Tensor, delta: Tensor, long_return: Tensor,
                         gamma: float, lam: float, end: str = "arrival") -> Tensor:
-    """Δ-aware TD(lambda) returns R_0..R_{H-1} (module docstring; DESIGN 4.2).
+    """Δ-aware TD(lambda) returns R_0..R_{H-1} (module docstring; docs/design.md "Mixed imagination and the Δ-aware return").
 
     reward (N, H): r_1..r_H; value (N, H + 1): v_0..v_H; cont (N, H + 1): c_0..c_H;
     delta (N, H): Δ_0..Δ_{H-1} (1 for ordinary steps); long_return (N, H): G_0..G_{H-1} as

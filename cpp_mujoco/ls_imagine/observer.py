@@ -1,4 +1,4 @@
-"""The affordance side of LS-Imagine as a training-loop observer (DESIGN 4.2).
+"""The affordance side of LS-Imagine as a training-loop observer (docs/design.md "LS-Imagine layer").
 
 `AffordanceObserver` wraps one `AffordancePipeline` (U-Net maps, score, gated intrinsic reward,
 zoom, one `JumpLabeler` per env) and turns its output into replay fields:

@@ -1,4 +1,5 @@
-"""One call per vector-env step that runs the whole affordance side of LS-Imagine (DESIGN 4.2).
+"""One call per vector-env step that runs the whole affordance side of LS-Imagine
+(docs/design.md "LS-Imagine layer").
 
 :class:`AffordancePipeline` wires :class:`~cpp_mujoco.affordance.predictor.AffordancePredictor`,
 :mod:`~cpp_mujoco.affordance.score` and one
@@ -62,7 +63,7 @@ class AffordancePipeline:
         self.zoom_kwargs = dict(zoom_kwargs or {})   # passed to score.zoom_window (rel, fill, ...)
         self.intrinsic = IntrinsicReward(num_envs, scale=intrinsic_scale, kind=intrinsic_reward, gamma=gamma)
         # The intrinsic reward's own centre weighting; the score that zoom, jumps and PACC read keeps
-        # DESIGN's sigma (docs/decisions.md "`intrinsic_sigma`").
+        # the default sigma 0.5 (docs/decisions.md "`intrinsic_sigma`").
         self.intrinsic_sigma = intrinsic_sigma
         self.labelers = [JumpLabeler(gamma=gamma, max_steps=max_steps, zoomed_std=zoomed_std)
                          for _ in range(num_envs)]
@@ -80,8 +81,8 @@ class AffordancePipeline:
         return self.labelers[i].flush_episode_end()
 
     def intrinsic_score(self, maps: np.ndarray, score: np.ndarray | None = None) -> np.ndarray:
-        """The score ``(N,)`` the intrinsic reward is computed from: ``score`` (DESIGN's, if given)
-        when ``intrinsic_sigma`` is DESIGN's sigma, else the maps' score at ``intrinsic_sigma``."""
+        """The score ``(N,)`` the intrinsic reward is computed from: ``score`` (at the default sigma, if
+        given) when ``intrinsic_sigma`` is that sigma (``SIGMA_FRAC``), else the maps' score at ``intrinsic_sigma``."""
         if score is not None and self.intrinsic_sigma == SIGMA_FRAC:
             return score
         return np.asarray(affordance_score(maps, self.intrinsic_sigma)).reshape(len(maps))

@@ -1,4 +1,4 @@
-"""The live browser viewer (DESIGN 6): a viser page showing the world, the forager's view and,
+"""The live browser viewer (docs/design.md "Viewer"): a viser page showing the world, the forager's view and,
 when an agent is attached, its cognitive state.
 
 Threading: the env (and its EGL context, which is bound to one thread) lives on a single private

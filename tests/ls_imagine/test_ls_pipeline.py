@@ -95,7 +95,7 @@ def test_pipeline_on_real_env_with_shipped_weights():
 
 def test_pipeline_intrinsic_sigma_changes_the_intrinsic_reward_only():
     """intrinsic_sigma weights the score the intrinsic reward is computed from; the score zoom,
-    jumps and PACC read keeps DESIGN's sigma."""
+    jumps and PACC read keeps the default sigma 0.5."""
     from cpp_mujoco.affordance.score import affordance_score
 
     seq = [_spot(1.0, c=56)[None], _spot(1.0, c=32)[None]]   # a target turned from the edge to the centre

@@ -52,7 +52,7 @@ def test_reduces_to_plain_lambda_return():
     ones, zeros = torch.ones(n, h, dtype=torch.float64), torch.zeros(n, h, dtype=torch.float64)
     plain = lambda_return(reward, value, 0.997 * cont[:, 1:], 0.95)
     torch.testing.assert_close(delta_lambda_return(reward, value, cont, ones, zeros, 0.997, 0.95), plain)
-    # Without episode ends the DESIGN's literal form agrees as well.
+    # Without episode ends the literal form (end="start") agrees as well.
     full = torch.ones_like(cont)
     torch.testing.assert_close(delta_lambda_return(reward, value, full, ones, zeros, 0.997, 0.95, end="start"),
                                lambda_return(reward, value, 0.997 * full[:, 1:], 0.95))
