@@ -2,8 +2,8 @@
 
     MUJOCO_GL=egl python benchmarks/reward_head_probe.py --checkpoint runs/learning_zoom_s1/HarvestLog-v0-cpp-0
 
-The gated intrinsic reward (docs/design.md "Affordance score and intrinsic reward") pays s_t only when s_t beats the episode's best so far, a
-fact about the whole episode that the world model's state may not hold. A head that cannot tell
+The gated intrinsic reward (docs/design.md "Affordance score and intrinsic reward") pays s_t only
+when s_t beats the episode's best so far, a fact about the whole episode that the world model's state may not hold. A head that cannot tell
 predicts the average: a positive reward for any view of a tree, also on the tenth step of holding
 it, and an actor trained in imagination can then be paid for standing still. This plays real
 episodes of a checkpoint (its actor's mode with its own cognition stack, as in evaluation, and

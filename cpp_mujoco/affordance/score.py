@@ -20,7 +20,8 @@ from typing import NamedTuple
 import numpy as np
 
 INTRINSIC_SCALE = 0.01
-SIGMA_FRAC = 0.5  # the centre Gaussian's sigma as a fraction of the frame (docs/design.md "Affordance score and intrinsic reward")
+# The centre Gaussian's sigma as a fraction of the frame (docs/design.md "Affordance score and intrinsic reward").
+SIGMA_FRAC = 0.5
 
 
 # ---- affordance score ---------------------------------------------------------------------------

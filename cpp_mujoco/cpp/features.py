@@ -1,7 +1,7 @@
 """Features f(o) for the cosine similarities of PACC (Eq. 15) and DMIS (Eqs. 6, 21).
 
-docs/design.md "Cognitive features f(o)": f(o) is the world model's encoder embedding (detached), centred by a running mean and
-L2-normalised.  Raw post-activation embeddings are all non-negative and share a large common
+docs/design.md "Cognitive features f(o)": f(o) is the world model's encoder embedding (detached),
+centred by a running mean and L2-normalised.  Raw post-activation embeddings are all non-negative and share a large common
 component, so every raw cosine is close to 1; centring removes that component.
 
 Numpy only.  One :class:`FeatureNormalizer` is shared by all envs of a run (the embedding statistics

@@ -11,9 +11,9 @@ with state s_t:
   s_{t+1} = prior step (s'_t if jump_t else s_t, a_t)     a jump = long-term transition + one ordinary step
   Δ_t = delta head([f_t, f'_t]) where jump_t, else 1;  G_t = long_return head([f_t, f'_t]) where jump_t, else 0
 
-Δ-aware lambda return (docs/design.md "Mixed imagination and the Δ-aware return", after LS-Imagine's Eq. for jumpy imagination), with rewards
-r_{t+1} (extrinsic + intrinsic heads at s_{t+1}), values v_t, continues c_t (c_0 the real step's)
-and R_H = v_H:
+Δ-aware lambda return (docs/design.md "Mixed imagination and the Δ-aware return", after LS-Imagine's
+Eq. for jumpy imagination), with rewards r_{t+1} (extrinsic + intrinsic heads at s_{t+1}), values v_t,
+continues c_t (c_0 the real step's) and R_H = v_H:
 
   Ĝ_t = G_t * sum_{k=0}^{Δ_t - 2} gamma^k = G_t (1 - gamma^(Δ_t - 1)) / (1 - gamma)   (G: mean -> sum)
 
@@ -57,7 +57,8 @@ def geometric_sum(gamma: float, n: Tensor) -> Tensor:
 
 def delta_lambda_return(reward: Tensor, value: Tensor, cont: Tensor, delta: Tensor, long_return: Tensor,
                         gamma: float, lam: float, end: str = "arrival") -> Tensor:
-    """Δ-aware TD(lambda) returns R_0..R_{H-1} (module docstring; docs/design.md "Mixed imagination and the Δ-aware return").
+    """Δ-aware TD(lambda) returns R_0..R_{H-1} (module docstring;
+    docs/design.md "Mixed imagination and the Δ-aware return").
 
     reward (N, H): r_1..r_H; value (N, H + 1): v_0..v_H; cont (N, H + 1): c_0..c_H;
     delta (N, H): Δ_0..Δ_{H-1} (1 for ordinary steps); long_return (N, H): G_0..G_{H-1} as

@@ -1,4 +1,5 @@
-"""Jump-label bookkeeping (docs/design.md "Jump labels"): zoom decision, is_zoomed, jump, Delta and G, pending at the end."""
+"""Jump-label bookkeeping (docs/design.md "Jump labels"): zoom decision, is_zoomed, jump, Delta and G,
+pending at the end."""
 
 import math
 import sys
