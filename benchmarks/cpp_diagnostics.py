@@ -43,7 +43,7 @@ import cpp_mujoco  # noqa: F401  (registers the tasks)
 from cpp_mujoco.affordance.predictor import AffordancePredictor
 from cpp_mujoco.affordance.score import affordance_score
 from cpp_mujoco.agent import preset
-from cpp_mujoco.cpp import CognitionBatch, CognitionConfig, cognitive_reward
+from cpp_mujoco.cpp import CPP_AGENTS, CognitionBatch, CognitionConfig, cognitive_reward
 from cpp_mujoco.cpp.agent import make_cpp_agent
 from cpp_mujoco.cpp.memory import observation_rmse
 from cpp_mujoco.envs.labels import LABEL_STYLES, LabelStyle
@@ -355,12 +355,13 @@ def observer_rollout(run_cfg, agent, task: str, rules: dict, episodes: int, max_
     (its actions are discarded: the oracle drives). Returns per-step records and the jump labels."""
     from cpp_mujoco.cpp.observer import CognitionObserver
     from cpp_mujoco.training.agents import affordance_observer
-    from cpp_mujoco.training.config import resolve
+    from cpp_mujoco.training.config import with_overrides
 
-    cfg = resolve(dataclasses.replace(run_cfg, task=task, spawn_distance=None, max_episode_steps=None), rules)
+    cfg = with_overrides(run_cfg, {"env.task": f"cpp_mujoco/{task}", "env.spawn_distance": None,
+                                   "env.max_episode_steps": None, **rules})
     env = gym.make(f"cpp_mujoco/{task}")
     observer = CognitionObserver(affordance_observer(cfg, env.observation_space, labels=True), 1, agent.embed_dim,
-                                 int(env.action_space.n), cfg.cognition_config())
+                                 int(env.action_space.n), cfg.cpp)
     keys = list(env.observation_space.spaces) + list(observer.policy_keys) + ["is_first"]
     replay = LabelReplay()
     rec = {k: [] for k in ("episode", "phase_gt", "phase", "theta_base", "theta", "uncertainty", "trend",
@@ -518,8 +519,8 @@ def main_trained(args) -> None:
 
     t0 = time.time()
     run_cfg, built, ck, manifest = load_run_agent(args.checkpoint)
-    if run_cfg.agent not in ("cpp", "cpp_no_pacc", "cpp_no_dmis", "cpp_no_umpr"):
-        raise SystemExit(f"{args.checkpoint} is a {run_cfg.agent} run; the cognition stack needs a CPP agent")
+    if run_cfg.run.agent not in CPP_AGENTS:
+        raise SystemExit(f"{args.checkpoint} is a {run_cfg.run.agent} run; the cognition stack needs a CPP agent")
     results, summary = {}, {}
     for task in args.tasks:
         results[task], summary[task] = {}, {}
@@ -533,8 +534,8 @@ def main_trained(args) -> None:
     out.mkdir(parents=True, exist_ok=True)
     files = regulation_plots(results, out)
     report = {"command": command_line(sys.argv[1:]), "args": vars(args),
-              "agent": f"{run_cfg.agent} from {ck} (trained {manifest['step']} env steps on {run_cfg.task}, "
-                       f"preset {run_cfg.preset})",
+              "agent": f"{run_cfg.run.agent} from {ck} (trained {manifest['step']} env steps on {run_cfg.env.task}, "
+                       f"preset {run_cfg.agent.preset})",
               "rules": RULES, "summary": summary, "plots": files, "wall_s": time.time() - t0}
     (out / "trained.json").write_text(json.dumps(report, indent=1))
     write_regulation_md(report, out / "trained.md")

@@ -3,7 +3,8 @@
     MUJOCO_GL=egl python benchmarks/exploration.py --task HarvestLog-v0 --episodes 20 \
         --checkpoints runs/learning/HarvestLog-v0-cpp-0 --checkpoint-episodes 5
 
-The learning runs (docs/learning.md) never collect a success, so their only reward is the gated
+The from-scratch learning runs (docs/experiments/2026-12-13-from-scratch.md) never collect a
+success, so their only reward is the gated
 intrinsic one, r_int = 0.01 s_t when the affordance score s_t beats the episode's best
 (docs/design.md "Affordance score and intrinsic reward").
 This measures, per policy, what that signal can be: the closest approach to a target, the largest
@@ -32,9 +33,9 @@ import torch
 import cpp_mujoco  # noqa: F401  (registers the tasks)
 from cpp_mujoco.affordance.predictor import AffordancePredictor, check_style
 from cpp_mujoco.affordance.score import IntrinsicReward, affordance_score
+from cpp_mujoco.envs.config import canonical_task
 from cpp_mujoco.envs.labels import LABEL_STYLES
 from cpp_mujoco.envs.oracles import POLICIES
-from cpp_mujoco.training.config import canonical_task
 
 RESULTS = Path(__file__).resolve().parent / "results"
 SIGNAL = 0.05                                  # a score above this counts as "a target is in view"

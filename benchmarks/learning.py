@@ -4,7 +4,7 @@
         --tasks HarvestLog-v0 ShearSheep-v0 --agents dreamerv3 ls_imagine cpp --seeds 0 1 --steps 20000
     python benchmarks/learning.py ... --address auto        # join a running cluster (`ray start --head`)
 
-Every job is one `cpp-mujoco train` process (the `cpu` preset unless `--set preset=...`), run by a
+Every job is one `cpp-mujoco train` process (the `cpu` recipe unless `-- --preset ...`), run by a
 Ray task that holds `--cpus-per-job` CPUs; Ray decides where and when each runs. A job's run
 directory is `<runs>/<task>-<agent>-<seed>`, so rerunning the same sweep resumes every unfinished
 run from its last checkpoint and skips finished ones (`train` itself does that), and a job whose
@@ -43,7 +43,7 @@ EXTRA_EVALS = {"sampled": (("sample", False), "sampled policy"),
                "on_task": (("mode", True), "on the task itself"),
                "on_task_sampled": (("sample", True), "on the task itself, sampled")}
 SUMMARY = ("success_rate", "steps_to_success", "return")
-ENV_OVERRIDES = ("spawn_distance", "max_episode_steps")  # TrainConfig fields that change the task's env
+ENV_OVERRIDES = ("spawn_distance", "max_episode_steps")  # env-section fields that change the task's env
 
 
 @dataclass(frozen=True)
@@ -66,7 +66,7 @@ class Job:
 
 def job_args(extra: list[str], task: str, agent: str, seed: int) -> tuple[str, ...]:
     """The extra train arguments of one job: `{task}`, `{agent}` and `{seed}` filled in (e.g. a
-    curriculum stage's `--set init_from=runs/near/{task}-{agent}-{seed}`)."""
+    curriculum stage's `--set run.init_from=runs/near/{task}-{agent}-{seed}`)."""
     fields = {"{task}": task, "{agent}": agent, "{seed}": str(seed)}
     out = []
     for arg in extra:
@@ -143,7 +143,7 @@ class RandomAgent:
 
 def env_variant(config: dict) -> dict:
     """The env overrides in a run's saved config that make its task differ from the benchmark's."""
-    return {k: config[k] for k in ENV_OVERRIDES if config.get(k) is not None}
+    return {k: config["env"][k] for k in ENV_OVERRIDES if config["env"].get(k) is not None}
 
 
 def overrides(row: dict) -> str:
@@ -161,7 +161,7 @@ def random_baseline(config: dict, episodes: int) -> dict:
     cfg = TrainConfig.from_dict(config)
     n = space_of(cfg)[1].n
     results = run_episodes(RandomAgent(n, seed=0), lambda: make_task_env(cfg), eval_seeds(episodes))
-    return {"task": cfg.task, **env_variant(config), **summarize(results), "per_episode": results}
+    return {"task": cfg.env.task, **env_variant(config), **summarize(results), "per_episode": results}
 
 
 def collect(jobs: list[Job], results: list[dict], out: Path, command: str, random_episodes: int) -> str:
@@ -188,20 +188,20 @@ def collect(jobs: list[Job], results: list[dict], out: Path, command: str, rando
         evaluation = json.loads((dst / "eval.json").read_text())
         seconds = next((r["seconds"] for r in results if r["job"]["logdir"] == job.logdir), None)
         variant = env_variant(config)
-        configs.setdefault(json.dumps([config["task"], variant], sort_keys=True), config)
-        rows.append({"run": job.name, "task": config["task"], **variant, "agent": job.agent, "seed": job.seed,
+        configs.setdefault(json.dumps([config["env"]["task"], variant], sort_keys=True), config)
+        rows.append({"run": job.name, "task": config["env"]["task"], **variant, "agent": job.agent, "seed": job.seed,
                      "env_steps": evaluation["env_steps"], "eval_episodes": evaluation["protocol"]["episodes"],
                      **{k: evaluation[k] for k in SUMMARY},
                      **extra_fields,
                      **training_successes(dst / "metrics.jsonl"),
-                     **training_throughput(dst / "metrics.jsonl", config["prefill"]), "job_seconds": seconds,
-                     "init_from": config.get("init_from")})
+                     **training_throughput(dst / "metrics.jsonl", config["run"]["prefill"]), "job_seconds": seconds,
+                     "init_from": config["run"]["init_from"]})
     # Episodes played on the task itself (eval-task*.json) get the random policy there as reference.
     on_task = [r[f"{key}_episodes"] or 0 for r in rows for key in ("on_task", "on_task_sampled")]
     if any(on_task):
         for config in list(configs.values()):
-            plain = {**config, **{k: None for k in ENV_OVERRIDES}}
-            configs.setdefault(json.dumps([plain["task"], {}], sort_keys=True), plain)
+            plain = {**config, "env": {**config["env"], **{k: None for k in ENV_OVERRIDES}}}
+            configs.setdefault(json.dumps([plain["env"]["task"], {}], sort_keys=True), plain)
     episodes = max([r["eval_episodes"] for r in rows] + on_task) if random_episodes < 0 else random_episodes
     baselines = [random_baseline(configs[key], episodes) for key in sorted(configs)]
     (out / "random.json").write_text(json.dumps(baselines, indent=2))

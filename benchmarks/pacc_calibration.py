@@ -8,7 +8,7 @@ Oracle episodes on HarvestLog-v0 (seeds 0..) drive the cognition stack exactly a
 run's latest checkpoint; its run memory is not used: each condition starts an empty episodic
 memory and carries it across its episodes). M_t is the shipped U-Net of the label style. Two
 cognition configs, the same frames: `paper` (`CognitionConfig.for_agent("cpp")`) and `calibrated`
-(`training.config.default_cognition` with `pacc=calibrated`: s_t rescaled by the net's
+(the run config's `cpp.pacc=calibrated`: s_t rescaled by the net's
 `SCORE_RANGE`, the reward-weighted memory term). Reports PACC agreement with `info["phase_gt"]`,
 the confusion matrices, and the Eq. 15 split per phase_gt.
 
@@ -18,7 +18,6 @@ Writes ``benchmarks/results/pacc_calibration.{json,md}``.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import sys
 import time
@@ -30,7 +29,7 @@ import cpp_mujoco  # noqa: F401  (registers the tasks)
 from cpp_mujoco.affordance.predictor import AffordancePredictor
 from cpp_mujoco.envs.labels import label_style
 from cpp_mujoco.evaluation.evaluate import load_run_agent
-from cpp_mujoco.training.config import default_cognition
+from cpp_mujoco.training.config import resolve
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from cpp_diagnostics import PHASES, confusion_table, rollout, summarise  # noqa: E402
@@ -74,21 +73,21 @@ def main(argv: list[str] | None = None) -> None:
     torch.set_num_threads(1)
     t0 = time.time()
     run_cfg, built, ck, manifest = load_run_agent(args.checkpoint)
-    if not run_cfg.agent.startswith("cpp"):
-        raise SystemExit(f"{args.checkpoint} is a {run_cfg.agent} run; the cognition stack needs a CPP agent")
+    if not run_cfg.run.agent.startswith("cpp"):
+        raise SystemExit(f"{args.checkpoint} is a {run_cfg.run.agent} run; the cognition stack needs a CPP agent")
     predictor = AffordancePredictor.load(labels=args.affordance_labels)
     style = label_style(args.affordance_labels)
     summary = {}
     for pacc in ("paper", "calibrated"):
-        cfg = dataclasses.replace(run_cfg, pacc=pacc, affordance_labels=args.affordance_labels)
-        cog_cfg = default_cognition(cfg)
+        cog_cfg = resolve({"run.agent": run_cfg.run.agent, "cpp.pacc": pacc,
+                           "ls_imagine.affordance_labels": args.affordance_labels}, recipes=[]).cpp
         r = rollout(TASK, "unet_map", args.episodes, args.max_steps, args.seed, built.agent, predictor,
                     cog_cfg, style)
         summary[pacc] = summarise(r, cog_cfg.score_range)
         print(pacc, json.dumps({k: summary[pacc][k] for k in ("agreement", "best_constant_rate", "pacc_phase_frac")}),
               f"{time.time() - t0:.0f}s", flush=True)
     report = {"command": command_line("pacc_calibration.py", argv),
-              "agent": f"{run_cfg.agent} checkpoint {ck} (step {manifest.get('step')}, preset {run_cfg.preset})",
+              "agent": f"{run_cfg.run.agent} checkpoint {ck} (step {manifest.get('step')}, preset {run_cfg.agent.preset})",
               "labels": args.affordance_labels, "episodes": args.episodes, "max_steps": args.max_steps,
               "seed": args.seed, "summary": summary, "wall_s": time.time() - t0}
     print(markdown(report))

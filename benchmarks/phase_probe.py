@@ -131,9 +131,9 @@ def main(argv: list[str] | None = None) -> None:
     t0 = time.time()
     cfg, built, ck, manifest = load_run_agent(args.checkpoint)
     if not any("wm_cond" in o.policy_keys for o in built.observers):
-        raise SystemExit(f"{args.checkpoint}: agent {cfg.agent} has no PACC phase to probe")
+        raise SystemExit(f"{args.checkpoint}: agent {cfg.run.agent} has no PACC phase to probe")
     seed_lists = {"eval": eval_seeds(args.episodes),
-                  "train": [train_seed(cfg.seed, 0, k) for k in range(args.episodes)]}
+                  "train": [train_seed(cfg.run.seed, 0, k) for k in range(args.episodes)]}
     conditions = []
     for seeds, mode, phase in itertools.product(args.seeds, args.modes, args.phases):
         probe = PhaseProbe(built.observers, None if phase == "own" else phase_index(phase))
@@ -151,7 +151,7 @@ def main(argv: list[str] | None = None) -> None:
     env.close()
     report = {"command": command_line("phase_probe.py", argv), "checkpoint": str(ck), "step": manifest.get("step"),
               "episodes": args.episodes, "max_steps": limit, "conditions": conditions,
-              "training_phase_split": training_phases(Path(cfg.logdir), int(manifest.get("step", 0))),
+              "training_phase_split": training_phases(Path(cfg.run.logdir), int(manifest.get("step", 0))),
               "wall_s": time.time() - t0}
     print(markdown(report))
     write_report(args.out, report, markdown(report))

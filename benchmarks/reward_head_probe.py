@@ -69,14 +69,14 @@ def episode(cfg, built, predictor, seed: int, driver: str, max_steps: int) -> di
     obs, info = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     oracle = OraclePolicy(env, seed=seed) if driver == "oracle" else None
-    gate = IntrinsicReward(1, scale=cfg.intrinsic_scale, kind=cfg.intrinsic_reward,
-                           gamma=float(cfg.agent_core_config().behavior.gamma))
+    gate = IntrinsicReward(1, scale=cfg.ls_imagine.intrinsic_scale, kind=cfg.ls_imagine.intrinsic_reward,
+                           gamma=float(cfg.agent.behavior.gamma))
     state, first, last_action = None, True, 0
     pred, real, score, moved = [], [], [], []
     cut = {k: [] for k in ("on_target", "p_attack", "reward_attack", "reward_noop", "cont_attack")}
     start = env.unwrapped.scene.forager.position(env.unwrapped.scene.data)[:2].copy()
     for t in range(max_steps):
-        s = float(np.asarray(affordance_score(predictor.predict(obs["rgb"][None], cfg.task))).reshape(-1)[0])
+        s = float(np.asarray(affordance_score(predictor.predict(obs["rgb"][None], cfg.env.task))).reshape(-1)[0])
         r = float(gate.step(s))
         if t == 0:
             r = 0.0                             # the training observer stores 0 on an episode's first step
@@ -187,8 +187,8 @@ def main(argv: list[str] | None = None) -> None:
     t0 = time.time()
     cfg, built, ck, manifest = load_run_agent(args.checkpoint)
     if "intrinsic" not in built.agent.wm.heads:
-        raise SystemExit(f"{args.checkpoint}: agent {cfg.agent} has no intrinsic-reward head")
-    predictor = AffordancePredictor.load(labels=cfg.affordance_labels)
+        raise SystemExit(f"{args.checkpoint}: agent {cfg.run.agent} has no intrinsic-reward head")
+    predictor = AffordancePredictor.load(labels=cfg.ls_imagine.affordance_labels)
     summary = {}
     for driver in args.drivers:
         name = DRIVERS[driver]
@@ -197,9 +197,9 @@ def main(argv: list[str] | None = None) -> None:
         summary[name] = summarise(rows)
         print(name, json.dumps(summary[name]), f"{time.time() - t0:.0f}s", flush=True)
     report = {"command": command_line("reward_head_probe.py", argv),
-              "checkpoint": str(ck), "step": manifest.get("step"), "intrinsic_scale": cfg.intrinsic_scale,
-              "intrinsic_reward": cfg.intrinsic_reward,
-              "labels": cfg.affordance_labels, "max_steps": args.max_steps, "summary": summary,
+              "checkpoint": str(ck), "step": manifest.get("step"), "intrinsic_scale": cfg.ls_imagine.intrinsic_scale,
+              "intrinsic_reward": cfg.ls_imagine.intrinsic_reward,
+              "labels": cfg.ls_imagine.affordance_labels, "max_steps": args.max_steps, "summary": summary,
               "wall_s": time.time() - t0}
     print(markdown(report))
     write_report(args.out, report, markdown(report))

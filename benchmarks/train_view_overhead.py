@@ -65,8 +65,8 @@ def one(view: bool, steps: int, logdir: str, speed: float) -> dict:
     if view:
         from cpp_mujoco.viewer.live import LiveView
 
-        cfg.view = True
-        live = LiveView(cfg.task, port=0, speed=speed)
+        cfg.run.view = True
+        live = LiveView(cfg.env.task, port=0, speed=speed)
         client = subprocess.Popen([sys.executable, __file__, "--client", str(live.viewer.port)],
                                   stdout=subprocess.PIPE, text=True)
         deadline = time.time() + 20

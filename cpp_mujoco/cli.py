@@ -66,55 +66,49 @@ def _bench(args) -> None:
         print(f"wrote {out.with_suffix('.json')} and {out.with_suffix('.md')}")
 
 
-# Flat flags of `train`: (flag, TrainConfig field, type, help).
+# Flat flags of `train`: (flag, dotted config key, type, help).
 TRAIN_FLAGS = [
-    ("--task", "task", str, "cpp_mujoco task (HarvestLog-v0, ...) or dmc/<domain>-<task>"),
-    ("--agent", "agent", str, "cpp (default) | cpp_no_pacc | cpp_no_dmis | cpp_no_umpr | ls_imagine | dreamerv3"),
-    ("--preset", "preset", str, "debug | cpu | paper | auto (cpu on CPU, paper on CUDA)"),
-    ("--steps", "steps", int, "env steps in total"),
-    ("--seed", "seed", int, "run seed"),
-    ("--num-envs", "num_envs", int, "parallel envs (gymnasium vector env)"),
-    ("--vector", "vector", str, "sync | async vector env"),
-    ("--logdir", "logdir", str, "run directory (default runs/<task>-<agent>-<seed>)"),
-    ("--train-ratio", "train_ratio", float, "replayed steps per env step"),
-    ("--prefill", "prefill", int, "uniform-random env steps before training"),
-    ("--replay-capacity", "replay_capacity", int, "steps kept in replay"),
-    ("--eval-every", "eval_every", int, "env steps between evaluations (0: never)"),
-    ("--eval-episodes", "eval_episodes", int, "episodes per evaluation"),
-    ("--checkpoint-every", "checkpoint_every", int, "env steps between checkpoints"),
-    ("--log-every", "log_every", int, "env steps between metric writes"),
-    ("--video-every", "video_every", int, "env steps between open-loop prediction PNGs (0: never)"),
-    ("--max-episode-steps", "max_episode_steps", int, "override the task's time limit"),
-    ("--device", "device", str, "auto | cpu | cuda"),
-    ("--threads", "threads", int, "torch CPU threads (0: half the cores)"),
+    ("--task", "env.task", str, "cpp_mujoco task (HarvestLog-v0, ...) or dmc/<domain>-<task>"),
+    ("--agent", "run.agent", str, "cpp (default) | cpp_no_pacc | cpp_no_dmis | cpp_no_umpr | ls_imagine | dreamerv3"),
+    ("--steps", "run.steps", int, "env steps in total"),
+    ("--seed", "run.seed", int, "run seed"),
+    ("--num-envs", "env.num_envs", int, "parallel envs (gymnasium vector env)"),
+    ("--vector", "env.vector", str, "sync | async vector env"),
+    ("--logdir", "run.logdir", str, "run directory (default runs/<task>-<agent>-<seed>)"),
+    ("--train-ratio", "run.train_ratio", float, "replayed steps per env step"),
+    ("--prefill", "run.prefill", int, "uniform-random env steps before training"),
+    ("--eval-every", "run.eval_every", int, "env steps between evaluations (0: never)"),
+    ("--eval-episodes", "run.eval_episodes", int, "episodes per evaluation"),
+    ("--checkpoint-every", "run.checkpoint_every", int, "env steps between checkpoints"),
+    ("--log-every", "run.log_every", int, "env steps between metric writes"),
+    ("--video-every", "run.video_every", int, "env steps between open-loop prediction PNGs (0: never)"),
+    ("--max-episode-steps", "env.max_episode_steps", int, "override the task's time limit"),
+    ("--device", "run.device", str, "auto | cpu | cuda"),
+    ("--threads", "run.threads", int, "torch CPU threads (0: half the cores)"),
 ]
 
 
 def train_config_from_args(args):
-    """The resolved TrainConfig of `train`'s arguments (flat flags, then --set overrides)."""
-    from cpp_mujoco.training.config import (
-        TrainConfig,
-        apply_override,
-        parse_value,
-        resolve,
-    )
+    """The resolved TrainConfig of `train`'s arguments: the recipes (--preset, then --configs), then
+    the flat flags, then the --set overrides."""
+    from cpp_mujoco.core.config import parse_value
+    from cpp_mujoco.training.config import resolve
 
-    cfg = TrainConfig()
-    agent_overrides: dict = {}
-    for _flag, name, _type, _help in TRAIN_FLAGS:
-        value = getattr(args, name)
+    overrides: dict = {}
+    for _flag, key, _type, _help in TRAIN_FLAGS:
+        value = getattr(args, key.replace(".", "_"))
         if value is not None:
-            setattr(cfg, name, value)
+            overrides[key] = value
     if args.no_progress:
-        cfg.progress = False
+        overrides["run.progress"] = False
     if getattr(args, "view", False):
-        cfg.view = True
+        overrides["run.view"] = True
     for item in args.set or []:
         if "=" not in item:
             raise ValueError(f"--set expects KEY=VALUE, got {item!r}")
         key, value = item.split("=", 1)
-        apply_override(cfg, agent_overrides, key.strip(), parse_value(value))
-    return resolve(cfg, agent_overrides)
+        overrides[key.strip()] = parse_value(value)
+    return resolve(overrides, [args.preset, *(args.configs or [])])
 
 
 def _train(args) -> None:
@@ -124,9 +118,9 @@ def _train(args) -> None:
     if args.print_config:
         print(json.dumps(cfg.to_dict(), indent=2))
         return
-    print(f"train {cfg.task} agent={cfg.agent} preset={cfg.preset} device={cfg.device} steps={cfg.steps} "
-          f"num_envs={cfg.num_envs} logdir={cfg.logdir}", flush=True)
-    if cfg.view:
+    print(f"train {cfg.env.task} agent={cfg.run.agent} recipes={'+'.join(cfg.recipes)} device={cfg.run.device} "
+          f"steps={cfg.run.steps} num_envs={cfg.env.num_envs} logdir={cfg.run.logdir}", flush=True)
+    if cfg.run.view:
         from cpp_mujoco.viewer.live import train_with_view
 
         report = train_with_view(cfg, checkpoint=args.checkpoint, port=args.view_port)
@@ -202,15 +196,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(fn=_rollout)
 
     p = sub.add_parser("train", help="train an agent (resumes when the logdir holds a checkpoint)",
-                       description="Train an agent. Every TrainConfig field can be set with a flat flag "
-                       "below or with --set KEY=VALUE; a dotted key sets a config section: agent.<path> the "
-                       "agent core (--set agent.world_model.rssm.deter=128), ls_imagine.<field> LS-Imagine "
-                       "(--set ls_imagine.jump_threshold=0.6), cpp.<module>.<field> CPP's cognition, Table 5 "
-                       "included (--set cpp.phase.tau_explore=0.4). Rerunning with the same logdir resumes; "
-                       "Ctrl-C writes a checkpoint first.")
-    for flag, name, typ, help_ in TRAIN_FLAGS:
-        p.add_argument(flag, dest=name, type=typ, default=None, help=help_)
-    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override any config field (repeatable)")
+                       description="Train an agent. The config is built from named recipes (--preset, then "
+                       "--configs, in order; cpp_mujoco/recipes/*.yaml), then the flat flags below, then "
+                       "--set SECTION.FIELD=VALUE for any field of a section: run, replay, env, agent (the "
+                       "DreamerV3 core: agent.world_model.rssm.deter=128), ls_imagine "
+                       "(ls_imagine.jump_threshold=0.6), cpp (CPP's cognition, Table 5 included: "
+                       "cpp.phase.tau_explore=0.4). --print-config shows the result. Rerunning with the "
+                       "same logdir resumes; Ctrl-C writes a checkpoint first.")
+    p.add_argument("--preset", default="auto", help="the base recipe: debug | cpu | paper | auto (cpu on CPU, "
+                                                   "paper on CUDA)")
+    p.add_argument("--configs", nargs="+", default=[], metavar="RECIPE",
+                   help="more named recipes applied in order after --preset (e.g. shaped stage_close)")
+    for flag, key, typ, help_ in TRAIN_FLAGS:
+        p.add_argument(flag, dest=key.replace(".", "_"), type=typ, default=None, help=help_)
+    p.add_argument("--set", action="append", metavar="SECTION.FIELD=VALUE",
+                   help="override any config field (repeatable), e.g. --set replay.capacity=50000")
     p.add_argument("--checkpoint", default=None, help="resume from this checkpoint directory")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--print-config", action="store_true", help="print the resolved config and exit")

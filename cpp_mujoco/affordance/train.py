@@ -27,6 +27,7 @@ from torch.nn import functional as F
 
 from cpp_mujoco.affordance import TASKS
 from cpp_mujoco.affordance.unet import AffordanceUNet, UNetConfig, n_params
+from cpp_mujoco.core.config import from_dict, to_dict
 
 FORMAT = "cpp_mujoco.affordance.unet/1"
 
@@ -109,7 +110,7 @@ def train(data: dict[str, np.ndarray], *, epochs: int = 6, batch_size: int = 64,
 def save_checkpoint(model: AffordanceUNet, path: str | Path, info: dict | None = None) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    ckpt = {"format": FORMAT, "config": model.config.to_dict(), "tasks": list(TASKS),
+    ckpt = {"format": FORMAT, "config": to_dict(model.config), "tasks": list(TASKS),
             "state_dict": {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()},
             "train": info or {}}
     tmp = path.with_suffix(path.suffix + ".tmp")
@@ -125,7 +126,7 @@ def load_checkpoint(path_or_file) -> tuple[AffordanceUNet, dict]:
         raise ValueError(f"not an affordance U-Net checkpoint (format {ckpt.get('format')!r})")
     if tuple(ckpt["tasks"]) != TASKS:
         raise ValueError(f"checkpoint task order {ckpt['tasks']} differs from {list(TASKS)}")
-    model = AffordanceUNet(UNetConfig.from_dict(ckpt["config"]))
+    model = AffordanceUNet(from_dict(UNetConfig, ckpt["config"]))
     model.load_state_dict(ckpt["state_dict"])
     model.eval()
     return model, ckpt

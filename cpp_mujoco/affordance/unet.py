@@ -21,7 +21,8 @@ give the same numbers. About 113k parameters (~0.45 MB float32).
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+import dataclasses
+from dataclasses import dataclass
 
 import torch
 from torch import nn
@@ -36,16 +37,6 @@ class UNetConfig:
     full_res: bool = False   # add the full-resolution refinement head (below)
     fine_width: int = 8
 
-    def to_dict(self) -> dict:
-        d = asdict(self)
-        d["widths"] = list(self.widths)
-        return d
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "UNetConfig":
-        d = dict(d)
-        d["widths"] = tuple(d["widths"])
-        return cls(**{k: v for k, v in d.items() if k in cls.__dataclass_fields__})
 
 
 class _Block(nn.Module):
@@ -121,7 +112,7 @@ def grow_full_res(model: AffordanceUNet) -> AffordanceUNet:
     maps until trained (the head's last conv starts at zero)."""
     if model.config.full_res:
         return model
-    cfg = UNetConfig.from_dict({**model.config.to_dict(), "full_res": True})
+    cfg = dataclasses.replace(model.config, full_res=True)
     grown = AffordanceUNet(cfg)
     missing, unexpected = grown.load_state_dict(model.state_dict(), strict=False)
     assert not unexpected and all(k.startswith(("fine", "refine")) for k in missing)

@@ -122,7 +122,8 @@ class ActorCritic(nn.Module):
         # One critic pass serves both the (detached) values of the return and the critic loss.
         critic_logits = self.critic(x)  # (N, H + 1, bins)
         # The states the actor acts in, copied once for the two networks that read them (an MLP pass
-        # over the strided view x[:, :-1] was ~30% slower in a micro-benchmark; docs/learning.md).
+        # over the strided view x[:, :-1] was ~30% slower in a micro-benchmark;
+        # docs/experiments/2026-12-14-training-throughput.md).
         x_act = x[:, :-1].contiguous()  # (N, H, D)
         with torch.no_grad():
             value = TwoHot(critic_logits.detach(), self.bins).mean  # (N, H + 1)

@@ -1,7 +1,7 @@
-"""Typed configuration of the DreamerV3 agent core, its presets and plain-dict serialisation.
+"""Typed configuration of the DreamerV3 agent core and its presets.
 
-Every field is a typed dataclass attribute; `to_dict` / `from_dict` turn a config into JSON-able
-plain data and back (used to save a run's config and to check a resume is compatible).
+Every field is a typed dataclass attribute; `to_dict` / `from_dict` (the project's one serialiser,
+`cpp_mujoco.core.config`) turn a config into JSON-able plain data and back.
 
 Presets (`preset(name)`):
   debug  tiny widths so that tests run in seconds on a CPU,
@@ -11,11 +11,11 @@ Presets (`preset(name)`):
 
 from __future__ import annotations
 
-import dataclasses
-import types
 import typing
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Literal
+
+from cpp_mujoco.core.config import flatten, from_dict, to_dict
 
 HeadDist = Literal["twohot", "bernoulli", "symlog_mse", "mse"]
 Precision = Literal["float32", "bfloat16"]
@@ -28,7 +28,7 @@ RUNTIME_FIELDS = ("device", "compile", "precision")
 # take their learning rates and eps from the loading run's config. Resuming requires them equal.
 TUNABLE_FIELDS = (
     "wm_opt.lr", "wm_opt.eps", "wm_opt.clip", "actor_opt.lr", "actor_opt.eps", "actor_opt.clip",
-    "critic_opt.lr", "critic_opt.eps", "critic_opt.clip", "batch_size", "batch_length", "train_ratio",
+    "critic_opt.lr", "critic_opt.eps", "critic_opt.clip", "batch_size", "batch_length",
     *(f"behavior.{k}" for k in ("horizon", "gamma", "lam", "entropy", "actor_unimix", "return_low",
                                 "return_high", "return_rate", "return_max_scale", "slow_critic_rate",
                                 "slow_critic_every", "slow_critic_reg")),
@@ -159,10 +159,9 @@ class AgentConfig:
     head_lr_scale: float = 1.0
     actor_opt: OptimConfig = OptimConfig(lr=3e-5, eps=1e-5, clip=100.0)
     critic_opt: OptimConfig = OptimConfig(lr=3e-5, eps=1e-5, clip=100.0)
-    # Replay sampling shape and replayed steps per env step; read by the training loop.
+    # Replay sampling shape, read by the training loop (the train ratio is the run's: `run.train_ratio`).
     batch_size: int = 16
     batch_length: int = 32
-    train_ratio: int = 16
 
 
 def default_heads(mlp: MLPConfig) -> tuple[HeadConfig, ...]:
@@ -174,7 +173,7 @@ def default_heads(mlp: MLPConfig) -> tuple[HeadConfig, ...]:
 
 
 def _make(name: str, depth: int, deter: int, hidden: int, stoch: int, classes: int, mlp: MLPConfig,
-          batch_size: int, batch_length: int, train_ratio: int) -> AgentConfig:
+          batch_size: int, batch_length: int) -> AgentConfig:
     conv = ConvConfig(depth=depth)
     return AgentConfig(
         preset=name,
@@ -184,7 +183,7 @@ def _make(name: str, depth: int, deter: int, hidden: int, stoch: int, classes: i
             heads=default_heads(mlp),
         ),
         behavior=BehaviorConfig(actor=mlp, critic=mlp),
-        batch_size=batch_size, batch_length=batch_length, train_ratio=train_ratio,
+        batch_size=batch_size, batch_length=batch_length,
     )
 
 
@@ -195,61 +194,17 @@ def preset(name: str) -> AgentConfig:
     """Return the named preset (one of PRESETS)."""
     if name == "debug":
         return _make("debug", depth=8, deter=64, hidden=64, stoch=8, classes=8, mlp=MLPConfig(1, 64),
-                     batch_size=4, batch_length=16, train_ratio=16)
+                     batch_size=4, batch_length=16)
     if name == "cpu":
         # Sized by benchmarks/training_profile.py: with deter 512 / 32x16 latents, imagination and
         # the critic over B*T*(H+1) states took half of all training time on a 2-core CPU.
         return _make("cpu", depth=16, deter=256, hidden=256, stoch=16, classes=16, mlp=MLPConfig(2, 256),
-                     batch_size=16, batch_length=32, train_ratio=16)
+                     batch_size=16, batch_length=32)
     if name == "paper":
         return _make("paper", depth=96, deter=4096, hidden=1024, stoch=32, classes=32, mlp=MLPConfig(5, 1024),
-                     batch_size=16, batch_length=32, train_ratio=16)
+                     batch_size=16, batch_length=32)
     raise ValueError(f"unknown preset {name!r}; expected one of {PRESETS}")
 
 
-def to_dict(config: Any) -> dict[str, Any]:
-    """Plain (JSON-able) dict of a config dataclass; tuples become lists."""
-    def plain(x: Any) -> Any:
-        if dataclasses.is_dataclass(x):
-            return {f.name: plain(getattr(x, f.name)) for f in dataclasses.fields(x)}
-        if isinstance(x, (tuple, list)):
-            return [plain(v) for v in x]
-        return x
-    return plain(config)
-
-
-def flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    """Nested dicts (a `to_dict` result) flattened to dotted keys ("behavior.entropy"); lists
-    (the heads) stay one value."""
-    out: dict[str, Any] = {}
-    for k, v in d.items():
-        out.update(flatten(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
-    return out
-
-
-def from_dict(cls: type, data: dict[str, Any]) -> Any:
-    """Inverse of `to_dict`. Unknown keys are an error (they mean an incompatible config)."""
-    hints = typing.get_type_hints(cls)
-    names = {f.name for f in dataclasses.fields(cls)}
-    unknown = set(data) - names
-    if unknown:
-        raise KeyError(f"{cls.__name__}: unknown config keys {sorted(unknown)}")
-    return cls(**{k: _convert(hints[k], v) for k, v in data.items()})
-
-
-def _convert(hint: Any, value: Any) -> Any:
-    if dataclasses.is_dataclass(hint):
-        return from_dict(hint, value)
-    origin = typing.get_origin(hint)
-    if origin is tuple:
-        (item, _ellipsis) = typing.get_args(hint)
-        return tuple(_convert(item, v) for v in value)
-    if hint is float and isinstance(value, int):
-        return float(value)
-    if origin in (typing.Union, types.UnionType) or origin is Literal or hint in (int, str, bool, float):
-        return value
-    raise TypeError(f"unsupported config field type {hint}")
-
-
 __all__ = ["MLPConfig", "ConvConfig", "RSSMConfig", "HeadConfig", "WorldModelConfig", "BehaviorConfig",
-           "OptimConfig", "AgentConfig", "default_heads", "preset", "PRESETS", "to_dict", "from_dict"]
+           "OptimConfig", "AgentConfig", "default_heads", "preset", "PRESETS", "to_dict", "from_dict", "flatten"]

@@ -80,9 +80,9 @@ class Observer:
         """After the step went into replay at flat `index` (B,); agent_info is the policy's info
         for this step (None during prefill)."""
 
-    def relabel(self, replay, source: dict[str, Any]) -> None:
+    def relabel(self, replay, source: Any) -> None:
         """A warm start (`init_replay`) loaded another run's replay; ``source`` is that run's
-        config with every field filled in. Rewrite this observer's fields where this run computes
+        `TrainConfig`. Rewrite this observer's fields where this run computes
         them differently, or raise ValueError if they cannot be. Default: nothing to rewrite."""
 
     def evaluator(self, num_envs: int) -> "Observer":

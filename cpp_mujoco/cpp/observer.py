@@ -190,7 +190,7 @@ class CognitionObserver(Observer):
         self._last = _observe(self.cog, step, agent_info, self._maps, self._score, self.image_key)
         self._observed = True
 
-    def relabel(self, replay, source: dict[str, Any]) -> None:
+    def relabel(self, replay, source) -> None:
         # wm_cond / ac_cond / cpp_jump come from the default-sigma score and the cognition stack, which a
         # warm start does not change; the affordance fields may (another intrinsic reward).
         self.aff.relabel(replay, source)

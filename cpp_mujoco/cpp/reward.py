@@ -1,4 +1,4 @@
-"""r^c, the reward signal of the cognition modules (Eqs. 15, 17, 23, 26-28; docs/cognition.md item 1).
+"""r^c, the reward signal of the cognition modules (Eqs. 15, 17, 23, 26-28; docs/cpp.md item 1).
 
 The paper writes r in all of these equations; with a sparse task reward that is 0 on almost every
 step, so CPP reads r^c_t = r_ext + s_t, the affordance score s_t added to the extrinsic reward.

@@ -27,9 +27,8 @@ success step can enter the episodic memory.
 from __future__ import annotations
 
 import copy
-import dataclasses
 from dataclasses import dataclass, field
-from typing import Optional, Sequence
+from typing import Literal, Optional, Sequence
 
 import numpy as np
 
@@ -55,6 +54,10 @@ class CognitionConfig:
     per env (False).  With one env the two are the same."""
     score_range: Optional[tuple] = None
     """(floor, target) of the affordance score in r^c (:func:`cognitive_reward`); None: the raw score."""
+    pacc: Literal["paper", "calibrated"] = "paper"
+    """How the run's config derives PACC's inputs: "paper" (Table 5 on the raw score) or "calibrated"
+    (score_range from the affordance net's measured range and Eq. 15's reward-weighted memory term;
+    docs/decisions.md "PACC calibration"). The stack itself reads score_range and memory."""
 
     def __post_init__(self):
         self.score_range = check_score_range(self.score_range)
@@ -74,20 +77,6 @@ class CognitionConfig:
             cfg.regulator.modulate = False
         return cfg
 
-    def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "CognitionConfig":
-        def build(klass, sub):
-            kw = dict(sub or {})
-            for f in dataclasses.fields(klass):
-                if isinstance(f.default, tuple) and f.name in kw:
-                    kw[f.name] = tuple(kw[f.name])
-            return klass(**kw)
-        return cls(features=build(FeatureConfig, d.get("features")), phase=build(PhaseConfig, d.get("phase")),
-                   memory=build(MemoryConfig, d.get("memory")), regulator=build(RegulatorConfig, d.get("regulator")),
-                   shared_episodic=bool(d.get("shared_episodic", True)), score_range=d.get("score_range"))
 
 
 @dataclass

@@ -17,7 +17,7 @@ from cpp_mujoco.envs.forager import ACTIONS
 from cpp_mujoco.envs.labels import LABEL_STYLES, LabelStyle, affordance_label
 from cpp_mujoco.envs.render import RenderContext, Renderer
 from cpp_mujoco.envs.scene import REACH, SUBSTEPS, Scene
-from cpp_mujoco.envs.spec import BLOCKS, ITEMS, PHASES, SpawnRule, TaskSpec, spawn_rules
+from cpp_mujoco.envs.spec import BLOCKS, ITEMS, SpawnRule, TaskSpec, spawn_rules
 from cpp_mujoco.envs.surface import SurfaceScene
 
 FOVY = 70.0

@@ -10,6 +10,7 @@ Seeds are EVAL_SEED_BASE + k (cpp_mujoco.training.envs), disjoint from every tra
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
 from typing import Any
@@ -28,8 +29,8 @@ def load_run_agent(path: str | Path):
     ck = ckpt.find(path)
     manifest, state, _ = ckpt.load(ck, with_replay=False)  # verifies; raises on corruption
     cfg = TrainConfig.from_dict(manifest["config"])
-    cfg.device = detect_device("auto")
-    cfg.agent_config["device"] = cfg.device
+    cfg.run.device = detect_device("auto")
+    cfg.agent = dataclasses.replace(cfg.agent, device=cfg.run.device)
     obs_space, act_space = space_of(cfg)
     built = agent_registry.build(cfg, obs_space, act_space)
     built.agent.load_state_dict(state["agent"])
@@ -70,11 +71,11 @@ def evaluate_run(run: str | Path, episodes: int = 100, parallel: int = 8, checkp
     if not (run / "config.json").exists():
         raise ValueError(f"{run} is not a training run directory (no config.json)")
     cfg, built, path, manifest = load_run_agent(Path(checkpoint) if checkpoint else run)
-    cfg.logdir = str(run)
+    cfg.run.logdir = str(run)
     if task_defaults:
-        if cfg.task.startswith("dmc/"):
-            raise ValueError(f"task_defaults plays a cpp_mujoco task's own spawn rule; {cfg.task} has none")
-        cfg.spawn_distance, cfg.max_episode_steps = None, None
+        if cfg.env.task.startswith("dmc/"):
+            raise ValueError(f"task_defaults plays a cpp_mujoco task's own spawn rule; {cfg.env.task} has none")
+        cfg.env.spawn_distance, cfg.env.max_episode_steps = None, None
     torch.manual_seed(0)
     t0 = time.time()
     results = run_episodes(built.agent, lambda: make_task_env(cfg), seeds, parallel, mode, built.observers,

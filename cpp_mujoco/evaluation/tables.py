@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from cpp_mujoco.evaluation.evaluate import eval_path
+from cpp_mujoco.training.config import TrainConfig
 
 TASKS = ["cpp_mujoco/HarvestLog-v0", "cpp_mujoco/HarvestWater-v0", "cpp_mujoco/HarvestSand-v0",
          "cpp_mujoco/ShearSheep-v0", "cpp_mujoco/MineIronOre-v0"]
@@ -69,13 +70,17 @@ def load_runs(paths: list[str | Path], task_defaults: bool = False) -> tuple[lis
     eval.json, or with `task_defaults` the run played on its task's own spawn and limit."""
     runs, warnings = [], []
     for run in find_runs(paths):
-        cfg = json.loads((run / "config.json").read_text())
+        try:
+            cfg = TrainConfig.load(run / "config.json")
+        except ValueError as e:
+            warnings.append(f"{run}: {e}; skipped")
+            continue
         report = eval_path(run, task_defaults=task_defaults)
         if not report.exists():
             how = " --task-defaults" if task_defaults else ""
             warnings.append(f"{run}: no {report.name} (run `cpp-mujoco eval {run}{how}`); skipped")
             continue
-        runs.append({"path": run, "config": cfg, "eval": json.loads(report.read_text())})
+        runs.append({"path": run, "agent": cfg.run.agent, "task": cfg.env.task, "eval": json.loads(report.read_text())})
     if not runs and not warnings:
         warnings.append(f"no run directories (with config.json) found in {', '.join(map(str, paths))}")
     return runs, warnings
@@ -98,7 +103,7 @@ def _cell(stat: tuple[float, float, int] | None) -> str:
 def _group(runs: list[dict[str, Any]], metric: str) -> dict[tuple[str, str], list[float]]:
     out: dict[tuple[str, str], list[float]] = defaultdict(list)
     for r in runs:
-        out[(r["config"]["agent"], r["config"]["task"])].append(float(r["eval"][metric]))
+        out[(r["agent"], r["task"])].append(float(r["eval"][metric]))
     return out
 
 
@@ -160,7 +165,7 @@ def learning_curves(runs: list[dict[str, Any]], path: Path) -> Path | None:
                 ev[row["step"]] = row["eval/success_rate"]
             if row.get("kind") == "train" and "episode/return" in row:
                 tr[row["step"]] = row["episode/return"]
-        key = (r["config"]["task"], r["config"]["agent"])
+        key = (r["task"], r["agent"])
         series[key]["eval"].append(ev)
         series[key]["train"].append(tr)
     if not series:
@@ -223,7 +228,7 @@ def build_tables(paths: list[str | Path], out: str | Path = "tables", paper: boo
               f"{_seeds_note(c4)}). \"PACC\": Phase-Adaptive Cognitive Controller. \"DMIS\": Dual-Memory "
               f"Integration System. \"UMPR\": Uncertainty-Modulated Prediction Regulator.",
               "", t4, ""]
-    other = [r for r in runs if r["config"]["task"] not in TASKS]
+    other = [r for r in runs if r["task"] not in TASKS]
     if other:
         ret, succ = _group(other, "return"), _group(other, "success_rate")
         keys = sorted(ret)

@@ -53,6 +53,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from cpp_mujoco.affordance.score import INTRINSIC_REWARDS, INTRINSIC_SCALE, SIGMA_FRAC
 from cpp_mujoco.agent.config import AgentConfig, HeadConfig, MLPConfig
 from cpp_mujoco.agent.rssm import Latent, kl_loss
 from cpp_mujoco.agent.world_model import WorldModel
@@ -70,8 +71,20 @@ class LSImagineConfig:
 
     # Add the affordance map as a 4th image channel ("affordance" obs key, (H, W, 1) uint8).
     affordance_channel: bool = True
-    # Intrinsic-reward head (two-hot, summed in imagination). The dreamerv3 variant may use it too.
+    # Intrinsic-reward head (two-hot, summed in imagination) and the affordance intrinsic reward it
+    # learns. LS-Imagine and CPP always have it; for dreamerv3 it is the run's choice (false: plain
+    # DreamerV3, the default on dmc tasks, which have no affordance model).
     intrinsic_head: bool = True
+    # Which shipped affordance nets score the frames: "reach" (unet.pt) or "zoom" (virtual zoom-in
+    # labels; HarvestLog-v0 only; docs/affordance.md).
+    affordance_labels: str = "reach"
+    # The intrinsic reward: "gated" (scale * s_t at a new best score of the episode) or "potential"
+    # (scale * (gamma s_t - s_{t-1}); docs/decisions.md "Potential-based intrinsic reward").
+    intrinsic_reward: str = "gated"
+    intrinsic_scale: float = INTRINSIC_SCALE
+    # Sigma (fraction of the frame) of the centre weighting of the score the intrinsic reward is
+    # computed from; zoom, jumps and PACC keep 0.5 (docs/decisions.md "`intrinsic_sigma`").
+    intrinsic_sigma: float = SIGMA_FRAC
     # Mixed imagination: jump where P_jump * (1 - P_end) > jump_threshold.
     jump_threshold: float = 0.5
     # Predicted Δ is clamped to [1, delta_max] in imagination; a jump label whose target is not
@@ -95,6 +108,15 @@ class LSImagineConfig:
     # "arrival" (the core's convention, reduces to `lambda_return`) or "start" (the literal
     # (1 - e_t) outer factor).
     return_end: Literal["arrival", "start"] = "arrival"
+
+    def __post_init__(self):
+        if self.intrinsic_reward not in INTRINSIC_REWARDS:
+            raise ValueError(f"unknown ls_imagine.intrinsic_reward {self.intrinsic_reward!r}; "
+                             f"valid: {', '.join(INTRINSIC_REWARDS)}")
+        if not self.intrinsic_scale >= 0:
+            raise ValueError(f"ls_imagine.intrinsic_scale must be >= 0, got {self.intrinsic_scale}")
+        if not self.intrinsic_sigma > 0:
+            raise ValueError(f"ls_imagine.intrinsic_sigma must be > 0, got {self.intrinsic_sigma}")
 
 
 def ls_heads(mlp: MLPConfig, ls: LSImagineConfig, long_term: bool = True) -> tuple[HeadConfig, ...]:

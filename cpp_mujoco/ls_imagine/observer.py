@@ -151,16 +151,19 @@ class AffordanceObserver(Observer):
         self._writes = []
 
     # -- a warm start's replay ------------------------------------------------------------------
-    def relabel(self, replay, source: dict[str, Any]) -> None:
+    def relabel(self, replay, source) -> None:
         """Rewrite the loaded replay's intrinsic rewards, and the long-term returns G built on them,
         with this run's intrinsic reward when the run the replay came from (config ``source``)
-        computed it differently; from the stored affordance maps (rounded to 1/255, as the policy
+        (its TrainConfig) computed it differently; from the stored affordance maps (rounded to 1/255, as the policy
         reads them). Jump decisions and Delta do not depend on it and are kept. A stream whose
         oldest step is mid-episode (a wrapped ring) is relabelled as if that episode began there."""
         p = self.pipe
         mine = {"intrinsic_reward": p.intrinsic.kind, "intrinsic_scale": p.intrinsic.scale,
                 "intrinsic_sigma": p.intrinsic_sigma}
-        changed = {k: (source[k], v) for k, v in mine.items() if source[k] != v}
+        theirs = source.ls_imagine
+        if theirs is None:
+            raise ValueError("the replay comes from a run without LS-Imagine's intrinsic reward")
+        changed = {k: (getattr(theirs, k), v) for k, v in mine.items() if getattr(theirs, k) != v}
         if not changed:
             return
         if not self.labels:

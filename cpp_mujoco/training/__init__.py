@@ -1,7 +1,7 @@
-"""Training: run config, numpy replay, vector-env driver, run loop, checkpoints and logging.
+"""Training: the run config and its recipes, numpy replay, vector-env driver, run loop, checkpoints, logging.
 
-    from cpp_mujoco.training import TrainConfig, resolve, train
-    report = train(resolve(TrainConfig(task="HarvestLog-v0", preset="debug", steps=2000)))
+    from cpp_mujoco.training import resolve, train
+    report = train(resolve({"env.task": "HarvestLog-v0", "run.steps": 2000}, recipes=["debug"]))
 
 Submodules are imported lazily so that `cpp_mujoco.training.<module>` stays cheap to import.
 """

@@ -9,7 +9,6 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Callable
 
 import gymnasium as gym
-import numpy as np
 
 from cpp_mujoco.core.interfaces import Built, Observer
 
@@ -20,16 +19,17 @@ if TYPE_CHECKING:   # the registry is imported by config.py, which validates age
 def _build_dreamerv3(cfg: TrainConfig, obs_space: gym.spaces.Dict, act_space: gym.spaces.Discrete) -> Built:
     """The core agent with the intrinsic-reward head and the affordance observer storing only the
     intrinsic reward: the same reward as ls_imagine, no affordance channel, no jumps, so that the
-    comparison isolates the long-term machinery. `--set intrinsic=false` (and dmc tasks): plain DreamerV3."""
+    comparison isolates the long-term machinery. `--set ls_imagine.intrinsic_head=false` (and dmc
+    tasks): plain DreamerV3, with no ls_imagine section."""
     from cpp_mujoco.agent import Agent
 
-    if not cfg.intrinsic:
-        return Built(Agent(obs_space, act_space, cfg.agent_core_config()))
+    if cfg.ls_imagine is None:
+        return Built(Agent(obs_space, act_space, cfg.agent))
     from cpp_mujoco.ls_imagine.agent import VariantConfig, make_agent
 
     observer = affordance_observer(cfg, obs_space, labels=False)
     agent = make_agent("dreamerv3", obs_space, act_space,
-                       VariantConfig(core=cfg.agent_core_config(), intrinsic_head=True))
+                       VariantConfig(core=cfg.agent, ls=cfg.ls_imagine, intrinsic_head=True))
     return Built(agent, [observer])
 
 
@@ -39,14 +39,14 @@ def affordance_observer(cfg: TrainConfig, obs_space: gym.spaces.Dict, labels: bo
     from cpp_mujoco.affordance.predictor import AffordancePredictor
     from cpp_mujoco.ls_imagine.observer import AffordanceObserver
 
-    core, ls = cfg.agent_core_config(), cfg.ls_imagine_config()
-    device = cfg.device if cfg.device.startswith("cuda") else "cpu"
-    return AffordanceObserver(cfg.task, cfg.num_envs, obs_space["rgb"].shape,
-                              predictor=AffordancePredictor.load(device=device, labels=cfg.affordance_labels),
+    core, ls = cfg.agent, cfg.ls_imagine
+    device = cfg.run.device if cfg.run.device.startswith("cuda") else "cpu"
+    return AffordanceObserver(cfg.env.task, cfg.env.num_envs, obs_space["rgb"].shape,
+                              predictor=AffordancePredictor.load(device=device, labels=cfg.ls_imagine.affordance_labels),
                               gamma=float(core.behavior.gamma), labels=labels,
                               max_steps=int(ls.delta_max), zoomed_std=ls.zoomed_std,
-                              intrinsic_scale=cfg.intrinsic_scale, intrinsic_reward=cfg.intrinsic_reward,
-                              intrinsic_sigma=cfg.intrinsic_sigma)
+                              intrinsic_scale=cfg.ls_imagine.intrinsic_scale, intrinsic_reward=cfg.ls_imagine.intrinsic_reward,
+                              intrinsic_sigma=cfg.ls_imagine.intrinsic_sigma)
 
 
 def _build_ls_imagine(cfg: TrainConfig, obs_space: gym.spaces.Dict, act_space: gym.spaces.Discrete) -> Built:
@@ -63,20 +63,20 @@ def _variant_config(cfg: TrainConfig):
     """The agent core and the run's LS-Imagine section (ls_imagine and the CPP agents)."""
     from cpp_mujoco.ls_imagine.agent import VariantConfig
 
-    return VariantConfig(core=cfg.agent_core_config(), ls=cfg.ls_imagine_config())
+    return VariantConfig(core=cfg.agent, ls=cfg.ls_imagine)
 
 
 def _build_cpp(cfg: TrainConfig, obs_space: gym.spaces.Dict, act_space: gym.spaces.Discrete) -> Built:
-    """CPP (and its ablations, by `cfg.agent`): `CPPAgent` (LS-Imagine + φ-conditioned world model,
+    """CPP (and its ablations, by `cfg.run.agent`): `CPPAgent` (LS-Imagine + φ-conditioned world model,
     [φ, c]-conditioned actor-critic, w_explore entropy scaling) and the cognition observer, which
     wraps the affordance observer and a `CognitionBatch` (the run's `cpp` config section)."""
     from cpp_mujoco.cpp.agent import make_cpp_agent
     from cpp_mujoco.cpp.observer import CognitionObserver
 
     affordance = affordance_observer(cfg, obs_space, labels=True)
-    agent = make_cpp_agent(cfg.agent, obs_space, act_space, _variant_config(cfg))
-    observer = CognitionObserver(affordance, cfg.num_envs, agent.embed_dim, int(act_space.n),
-                                 cfg.cognition_config())
+    agent = make_cpp_agent(cfg.run.agent, obs_space, act_space, _variant_config(cfg))
+    observer = CognitionObserver(affordance, cfg.env.num_envs, agent.embed_dim, int(act_space.n),
+                                 cfg.cpp)
     return Built(agent, [observer])
 
 
@@ -99,6 +99,6 @@ def agent_obs_space(obs_space: gym.spaces.Dict, observers: list[Observer]) -> gy
 
 
 def build(cfg: TrainConfig, obs_space: gym.spaces.Dict, act_space: gym.spaces.Discrete) -> Built:
-    if cfg.agent not in AGENT_BUILDERS:
-        raise ValueError(f"unknown agent {cfg.agent!r}; valid agents: {', '.join(AGENTS)}")
-    return AGENT_BUILDERS[cfg.agent](cfg, obs_space, act_space)
+    if cfg.run.agent not in AGENT_BUILDERS:
+        raise ValueError(f"unknown agent {cfg.run.agent!r}; valid agents: {', '.join(AGENTS)}")
+    return AGENT_BUILDERS[cfg.run.agent](cfg, obs_space, act_space)

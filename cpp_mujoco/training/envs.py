@@ -49,18 +49,18 @@ class SeedSchedule(gym.Wrapper):
 
 def make_task_env(cfg: TrainConfig) -> gym.Env:
     """One env of the run's task (no seed schedule)."""
-    if cfg.task.startswith("dmc/"):
+    if cfg.env.task.startswith("dmc/"):
         from cpp_mujoco.envs.dmc import DMCEnv
 
-        env: gym.Env = DMCEnv(cfg.task, action_repeat=cfg.action_repeat or 2, bins=cfg.dmc_bins)
-        limit = cfg.max_episode_steps or 1000 // (cfg.action_repeat or 2)
+        env: gym.Env = DMCEnv(cfg.env.task, action_repeat=cfg.env.action_repeat or 2, bins=cfg.env.dmc_bins)
+        limit = cfg.env.max_episode_steps or 1000 // (cfg.env.action_repeat or 2)
         return gym.wrappers.TimeLimit(env, limit)
     import cpp_mujoco  # noqa: F401  (registers the tasks)
 
-    kwargs: dict = {} if cfg.max_episode_steps is None else {"max_episode_steps": cfg.max_episode_steps}
-    if cfg.spawn_distance is not None:
-        kwargs["spawn_distance"] = tuple(cfg.spawn_distance)
-    return gym.make(cfg.task, **kwargs)
+    kwargs: dict = {} if cfg.env.max_episode_steps is None else {"max_episode_steps": cfg.env.max_episode_steps}
+    if cfg.env.spawn_distance is not None:
+        kwargs["spawn_distance"] = tuple(cfg.env.spawn_distance)
+    return gym.make(cfg.env.task, **kwargs)
 
 
 def max_steps(env: gym.Env) -> int:
@@ -73,12 +73,12 @@ def max_steps(env: gym.Env) -> int:
 
 def train_env_fns(cfg: TrainConfig, episodes: list[int] | None = None) -> list[Callable[[], gym.Env]]:
     """Factories for the run's training envs, each wrapped in its seed schedule."""
-    episodes = episodes or [0] * cfg.num_envs
+    episodes = episodes or [0] * cfg.env.num_envs
 
     def factory(i: int) -> Callable[[], gym.Env]:
-        return lambda: SeedSchedule(make_task_env(cfg), cfg.seed, i, episodes[i])
+        return lambda: SeedSchedule(make_task_env(cfg), cfg.run.seed, i, episodes[i])
 
-    return [factory(i) for i in range(cfg.num_envs)]
+    return [factory(i) for i in range(cfg.env.num_envs)]
 
 
 def space_of(cfg: TrainConfig) -> tuple[gym.spaces.Dict, gym.spaces.Discrete]:

@@ -148,11 +148,11 @@ def write_report(out: Path, cfg, checkpoint, env_steps: int, episodes: int, mode
 
     from cpp_mujoco.training.envs import eval_seeds
 
-    report = {"run": str(cfg.logdir), "task": cfg.task, "agent": cfg.agent, "seed": cfg.seed,
-              "preset": cfg.preset, "checkpoint": str(checkpoint), "env_steps": int(env_steps),
+    report = {"run": str(cfg.run.logdir), "task": cfg.env.task, "agent": cfg.run.agent, "seed": cfg.run.seed,
+              "preset": cfg.agent.preset, "checkpoint": str(checkpoint), "env_steps": int(env_steps),
               "protocol": {"episodes": episodes, "mode": mode, "split": split,
                            "seeds": f"{eval_seeds(1, split)[0]}+k (held out)", "torch_threads": torch.get_num_threads(),
-                           "max_steps": limit, "spawn_distance": cfg.spawn_distance},
+                           "max_steps": limit, "spawn_distance": cfg.env.spawn_distance},
               **summary, "seconds": seconds, "per_episode": per_episode}
     tmp = out.with_suffix(".tmp")
     tmp.write_text(json.dumps(report, indent=2))

@@ -44,7 +44,7 @@ def fork_run(run: str | Path, dest: str | Path, checkpoint: str | Path | None = 
 
     dest.mkdir(parents=True, exist_ok=True)
     config = json.loads((run / "config.json").read_text())
-    config["logdir"] = str(dest)
+    config["run"]["logdir"] = str(dest)
     (dest / "config.json").write_text(json.dumps(config, indent=2))
     if (run / "metrics.jsonl").exists():
         shutil.copy2(run / "metrics.jsonl", dest / "metrics.jsonl")

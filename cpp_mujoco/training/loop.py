@@ -38,7 +38,7 @@ import torch
 
 from cpp_mujoco.training import agents as agent_registry
 from cpp_mujoco.training import checkpoint as ckpt
-from cpp_mujoco.training.config import TrainConfig, config_diff, with_defaults
+from cpp_mujoco.training.config import TrainConfig, config_diff
 from cpp_mujoco.training.driver import Driver
 from cpp_mujoco.training.envs import eval_seeds, make_task_env, max_steps, train_env_fns
 from cpp_mujoco.training.episodes import write_report
@@ -106,13 +106,13 @@ class Trainer:
         # hook.on_step(trainer, step, info, agent_info) after every env step (e.g. the live viewer's
         # feed, cpp_mujoco.viewer.live); it must be cheap and must not block.
         self.hook = hook
-        self.logdir = Path(cfg.logdir)
+        self.logdir = Path(cfg.run.logdir)
         self.env_fns = env_fns or (lambda episodes: train_env_fns(cfg, episodes))
         self.build_agent = build_agent or agent_registry.build
         self.make_eval_env = make_eval_env or (lambda: make_task_env(cfg))
         self.checkpoint_path = checkpoint
         self.counters = {k: 0 for k in COUNTERS}
-        self.rng = np.random.default_rng(cfg.seed)
+        self.rng = np.random.default_rng(cfg.run.seed)
         self.interrupt = Interrupt()
 
     # -- setup --------------------------------------------------------------------------------
@@ -122,7 +122,11 @@ class Trainer:
         return ckpt.latest(self.logdir / "checkpoints")
 
     def _check_compatible(self, saved: dict[str, Any]) -> None:
-        diff = config_diff(saved, self.cfg.to_dict())
+        try:
+            diff = config_diff(saved, self.cfg.to_dict())
+        except ValueError as e:   # not readable as today's config
+            raise IncompatibleConfig(f"{self.logdir} holds a run whose config cannot be read ({e}); refusing "
+                                     f"to resume. Use another --logdir.") from None
         if diff:
             raise IncompatibleConfig(
                 f"{self.logdir} holds a run with a different config; refusing to resume. Differing "
@@ -141,11 +145,15 @@ class Trainer:
             found = ckpt.find(source)
         except ValueError as e:
             raise ValueError(f"init_from={source}: no checkpoint there ({e})") from None
-        manifest, state, replay = ckpt.load(found, with_replay=self.cfg.init_replay)
-        saved_agent = manifest["config"]["agent"]
-        if saved_agent != self.cfg.agent:
-            raise IncompatibleConfig(f"init_from={found} holds a {saved_agent!r} agent; this run trains {self.cfg.agent!r}")
-        if self.cfg.init_replay and replay is None:
+        manifest, state, replay = ckpt.load(found, with_replay=self.cfg.run.init_replay)
+        try:
+            source_cfg = TrainConfig.from_dict(manifest["config"])
+        except ValueError as e:
+            raise IncompatibleConfig(f"init_from={found}: its config cannot be read ({e}); nothing was loaded") from None
+        saved_agent = source_cfg.run.agent
+        if saved_agent != self.cfg.run.agent:
+            raise IncompatibleConfig(f"init_from={found} holds a {saved_agent!r} agent; this run trains {self.cfg.run.agent!r}")
+        if self.cfg.run.init_replay and replay is None:
             raise IncompatibleConfig(f"init_replay: {found} holds no replay; nothing was loaded")
         try:
             self.agent.load_state_dict(state["agent"], warm_start=True)
@@ -154,9 +162,8 @@ class Trainer:
         if replay is not None:
             try:
                 self.replay.extend(replay)
-                source = with_defaults(manifest["config"])
                 for o in self.observers:
-                    o.relabel(self.replay, source)
+                    o.relabel(self.replay, source_cfg)
             except ValueError as e:
                 raise IncompatibleConfig(f"init_replay from {found}: {e}") from None
         return found
@@ -173,24 +180,24 @@ class Trainer:
             self._check_compatible(json.loads((self.logdir / "config.json").read_text()))
         self.logdir.mkdir(parents=True, exist_ok=True)
         cfg.save(self.logdir / "config.json")
-        set_threads(cfg.threads)
-        torch.manual_seed(cfg.seed)
-        random.seed(cfg.seed)
-        np.random.seed(cfg.seed % 2 ** 32)
+        set_threads(cfg.run.threads)
+        torch.manual_seed(cfg.run.seed)
+        random.seed(cfg.run.seed)
+        np.random.seed(cfg.run.seed % 2 ** 32)
         episodes = loaded[1]["env_episodes"] if loaded else None
-        self.driver = Driver(self.env_fns(episodes), cfg.vector)
+        self.driver = Driver(self.env_fns(episodes), cfg.env.vector)
         self.built = self.build_agent(cfg, self.driver.obs_space, self.driver.act_space)
         self.agent, self.observers = self.built.agent, self.built.observers
         acfg = self.agent.config
         self.batch_size, self.batch_length = acfg.batch_size, acfg.batch_length
         obs_space = agent_registry.agent_obs_space(self.driver.obs_space, self.observers)
         self.obs_keys = list(self.driver.obs_space.spaces) + [k for o in self.observers for k in o.policy_keys]
-        self.replay = Replay(replay_spec(obs_space, self.observers), cfg.replay_capacity, cfg.num_envs,
-                             self.batch_length, seed=cfg.seed,
-                             rewarded_fraction=cfg.rewarded_fraction, rewarded_beta=cfg.rewarded_beta)
+        self.replay = Replay(replay_spec(obs_space, self.observers), cfg.replay.capacity, cfg.env.num_envs,
+                             self.batch_length, seed=cfg.run.seed,
+                             rewarded_fraction=cfg.replay.rewarded_fraction, rewarded_beta=cfg.replay.rewarded_beta)
         self.resumed_from = self.initialised_from = None
-        if not loaded and cfg.init_from:
-            self.initialised_from = str(self._warm_start(cfg.init_from))
+        if not loaded and cfg.run.init_from:
+            self.initialised_from = str(self._warm_start(cfg.run.init_from))
         if loaded:
             manifest, state, replay_state = loaded
             self.agent.load_state_dict(state["agent"])
@@ -202,9 +209,9 @@ class Trainer:
                 self.replay.load_state_dict(replay_state)
             ckpt.set_rng_state(state["rng"])
             self.resumed_from = str(resume)
-        self.logger = Logger(self.logdir, cfg.steps, self.counters["env_steps"],
-                             resume_step=self.counters["env_steps"] if loaded else None, progress=cfg.progress,
-                             prefill=cfg.prefill)
+        self.logger = Logger(self.logdir, cfg.run.steps, self.counters["env_steps"],
+                             resume_step=self.counters["env_steps"] if loaded else None, progress=cfg.run.progress,
+                             prefill=cfg.run.prefill)
         if loaded:
             self.logger.episodes = self.counters["episodes"]
             self.logger.message(f"resumed from {resume} at env step {self.counters['env_steps']}, "
@@ -221,7 +228,7 @@ class Trainer:
                  "counters": dict(self.counters), "loop_rng": self.rng.bit_generator.state,
                  "rng": ckpt.rng_state(), "env_episodes": self.driver.episodes_started()}
         return ckpt.save(self.logdir / "checkpoints", self.counters["env_steps"], state,
-                         self.replay.state_dict(), self.cfg.to_dict(), keep=self.cfg.keep_checkpoints)
+                         self.replay.state_dict(), self.cfg.to_dict(), keep=self.cfg.run.keep_checkpoints)
 
     # -- evaluation and images ----------------------------------------------------------------
     def evaluate(self, episodes: int) -> dict[str, Any]:
@@ -231,7 +238,7 @@ class Trainer:
             self._eval_envs = [self.make_eval_env() for _ in range(max(1, min(episodes, 4)))]
         torch_state = torch.get_rng_state()
         results = run_episodes(self.agent, self.make_eval_env, eval_seeds(episodes), mode="mode",
-                               observers=self.observers, envs=self._eval_envs, progress=self.cfg.progress)
+                               observers=self.observers, envs=self._eval_envs, progress=self.cfg.run.progress)
         torch.set_rng_state(torch_state)  # evaluation does not perturb training's RNG stream
         return {"summary": summarize(results), "per_episode": results}
 
@@ -265,7 +272,7 @@ class Trainer:
 
     def _run(self) -> dict[str, Any]:
         cfg, c = self.cfg, self.counters
-        if c["env_steps"] >= cfg.steps and (self.logdir / "eval.json").exists():
+        if c["env_steps"] >= cfg.run.steps and (self.logdir / "eval.json").exists():
             self.logger.message(f"{self.logdir} is complete ({c['env_steps']} env steps); raise --steps to go on")
             return {"env_steps": c["env_steps"], "updates": c["updates"], "episodes": c["episodes"],
                     "complete": True}
@@ -280,10 +287,10 @@ class Trainer:
         episode_rows: list[dict[str, float]] = []
         per_update = self.batch_size * self.batch_length
         last_ckpt_step = -1
-        while c["env_steps"] < cfg.steps:
+        while c["env_steps"] < cfg.run.steps:
             # Act on the current step, then store it (the stored action is the one that led here).
-            if c["env_steps"] < cfg.prefill:
-                action = self.rng.integers(self.driver.act_space.n, size=cfg.num_envs)
+            if c["env_steps"] < cfg.run.prefill:
+                action = self.rng.integers(self.driver.act_space.n, size=cfg.env.num_envs)
                 agent_info = None
             else:
                 action, state, agent_info = self.agent.policy(self.policy_obs(step), state)
@@ -294,7 +301,7 @@ class Trainer:
             step, info, episodes = self.driver.step(action)
             for o in self.observers:
                 step.update(o.on_step(step, info))
-            c["env_steps"] += cfg.num_envs
+            c["env_steps"] += cfg.env.num_envs
             c["iteration"] += 1
             if hook is not None:
                 hook.on_step(self, step, info, agent_info)
@@ -306,15 +313,15 @@ class Trainer:
                 episode_rows.append({"episode/return": ep.ret, "episode/length": ep.length,
                                      "episode/success": float(ep.success)})
             # Train: replayed steps per env step = train_ratio.
-            if now >= cfg.prefill and self.replay.can_sample():
-                due = math.floor((now - cfg.prefill) * cfg.train_ratio / per_update)
+            if now >= cfg.run.prefill and self.replay.can_sample():
+                due = math.floor((now - cfg.run.prefill) * cfg.run.train_ratio / per_update)
                 while c["updates"] < due:
                     metrics = self.agent.train(self.replay.sample(self.batch_size))
                     c["updates"] += 1
                     for k, v in metrics.items():
                         train_metrics.setdefault(k, []).append(v)
             rates = self.logger.progress(now, c["updates"])
-            if _due(cfg.log_every, now, before) or now >= cfg.steps:
+            if _due(cfg.run.log_every, now, before) or now >= cfg.run.steps:
                 row = {f"train/{k}": float(np.mean(v)) for k, v in train_metrics.items()}
                 if episode_rows:
                     row.update({k: float(np.mean([r[k] for r in episode_rows])) for k in episode_rows[0]})
@@ -325,12 +332,12 @@ class Trainer:
                     row.update(o.metrics())
                 self.logger.write(now, row)
                 train_metrics, episode_rows = {}, []
-            if _due(cfg.video_every, now, before):
+            if _due(cfg.run.video_every, now, before):
                 self.open_loop_png()
-            if _due(cfg.eval_every, now, before) and now < cfg.steps:
-                ev = self.evaluate(cfg.eval_episodes)
+            if _due(cfg.run.eval_every, now, before) and now < cfg.run.steps:
+                ev = self.evaluate(cfg.run.eval_episodes)
                 self.logger.write(now, {f"eval/{k}": v for k, v in ev["summary"].items()}, kind="eval")
-            if _due(cfg.checkpoint_every, now, before):
+            if _due(cfg.run.checkpoint_every, now, before):
                 self.save_checkpoint()
                 last_ckpt_step = now
             if self.interrupt.requested:
@@ -342,15 +349,15 @@ class Trainer:
         if last_ckpt_step != c["env_steps"]:
             self.save_checkpoint()
         report: dict[str, Any] = {"env_steps": c["env_steps"], "updates": c["updates"], "episodes": c["episodes"]}
-        if cfg.eval_episodes:
+        if cfg.run.eval_episodes:
             t0 = time.time()
-            ev = self.evaluate(cfg.eval_episodes)
+            ev = self.evaluate(cfg.run.eval_episodes)
             self.logger.write(c["env_steps"], {f"eval/{k}": v for k, v in ev["summary"].items()}, kind="eval")
             env = self.make_eval_env()
             limit = max_steps(env)
             env.close()
             write_report(self.logdir / "eval.json", cfg, ckpt.latest(self.logdir / "checkpoints"), c["env_steps"],
-                         cfg.eval_episodes, "mode", limit, ev["summary"], ev["per_episode"], time.time() - t0)
+                         cfg.run.eval_episodes, "mode", limit, ev["summary"], ev["per_episode"], time.time() - t0)
             report["eval"] = ev["summary"]
         return report
 

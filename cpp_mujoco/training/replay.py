@@ -26,9 +26,32 @@ arrive) keep the flat index `add` returns and write with `set(key, index, value)
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+
+MAX_CAPACITY = 1_000_000
+
+
+@dataclass
+class ReplayConfig:
+    """The `replay` section of a run's config."""
+
+    capacity: int | None = None      # steps kept; None: the run's steps (at least 1,000, at most 1M)
+    rewarded_fraction: float = 0.0   # share of each batch drawn around rewarded steps (0: uniform, DreamerV3)
+    rewarded_beta: float = 1.0       # importance-weight exponent of those batches (1: uniform replay's losses)
+
+    def __post_init__(self):
+        if self.capacity is not None and self.capacity < 1:
+            raise ValueError(f"replay.capacity must be >= 1, got {self.capacity}")
+        for name in ("rewarded_fraction", "rewarded_beta"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"replay.{name} must be in [0, 1], got {getattr(self, name)}")
+
+    def resolved(self, steps: int) -> "ReplayConfig":
+        capacity = self.capacity if self.capacity is not None else int(min(max(steps, 1_000), MAX_CAPACITY))
+        return ReplayConfig(capacity, self.rewarded_fraction, self.rewarded_beta)
 
 Spec = dict[str, tuple[tuple[int, ...], Any]]  # key -> (shape of one step, dtype)
 

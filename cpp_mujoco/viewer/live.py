@@ -296,7 +296,7 @@ def train_with_view(cfg, checkpoint: str | None = None, port: int = 8080) -> dic
     """`cpp-mujoco train --view`: run (or resume) training with its live page on `port`."""
     from cpp_mujoco.training.loop import train
 
-    live = LiveView(cfg.task, port=port)
+    live = LiveView(cfg.env.task, port=port)
     try:
         return train(cfg, checkpoint=checkpoint, hook=live)
     finally:
@@ -357,11 +357,11 @@ def checkpoint_viewer(path: str | Path, task: str | None = None, seed: int = 0, 
     from cpp_mujoco.evaluation.evaluate import load_run_agent
 
     cfg, built, ck, manifest = load_run_agent(path)
-    if cfg.task.startswith("dmc/"):
+    if cfg.env.task.startswith("dmc/"):
         raise ValueError("the viewer shows cpp_mujoco tasks only, not dmc/ tasks")
     policy = CheckpointPolicy(built)
     name = f"checkpoint@{manifest.get('step', '?')}"
-    viewer = Viewer(task=task or cfg.task, policy=name, seed=seed, port=port, host=host, speed=speed,
+    viewer = Viewer(task=task or cfg.env.task, policy=name, seed=seed, port=port, host=host, speed=speed,
                     extra_policies={name: lambda env, seed=None: policy}, probe=policy)
     viewer.checkpoint = str(ck)
     return viewer

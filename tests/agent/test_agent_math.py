@@ -155,7 +155,7 @@ def test_config_roundtrip(name):
 def test_config_rejects_unknown_keys():
     data = to_dict(preset("debug"))
     data["behavior"]["not_a_field"] = 1
-    with pytest.raises(KeyError):
+    with pytest.raises(ValueError, match=r"behavior\.: unknown config keys \['not_a_field'\]"):
         from_dict(AgentConfig, data)
 
 

@@ -4,6 +4,7 @@ import pickle
 import numpy as np
 import pytest
 
+from cpp_mujoco.core.config import from_dict, to_dict
 from cpp_mujoco.cpp import (
     APPROACH,
     EXPLORE,
@@ -46,7 +47,7 @@ def test_for_agent_switches():
     assert not CognitionConfig.for_agent("cpp_no_umpr").regulator.modulate
     with pytest.raises(ValueError):
         CognitionConfig.for_agent("dreamerv3")
-    c2 = CognitionConfig.from_dict(CognitionConfig.for_agent("cpp_no_dmis").to_dict())
+    c2 = from_dict(CognitionConfig, to_dict(CognitionConfig.for_agent("cpp_no_dmis")))
     assert c2 == c
 
 
@@ -87,7 +88,7 @@ def test_cognitive_reward_score_range_rescales_the_score_only():
 def test_score_range_reaches_r_c_and_round_trips():
     cfg = CognitionConfig(score_range=[0.1, 0.3])
     assert cfg.score_range == (0.1, 0.3)
-    assert CognitionConfig.from_dict(cfg.to_dict()) == cfg
+    assert from_dict(CognitionConfig, to_dict(cfg)) == cfg
     b = CognitionBatch(cfg, 1, 4, A)
     out = b.observe(np.ones((1, 4)), [0.0], [0.2], [0.5], [0.0])
     assert out.progress[0] == pytest.approx(0.5 / 20)     # r^c = (0.2 - 0.1) / 0.2

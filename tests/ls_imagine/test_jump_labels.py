@@ -2,15 +2,11 @@
 pending at the end."""
 
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
-
-from cpp_mujoco.ls_imagine.jump_labels import JumpLabeler, Resolved, RunningStats  # noqa: E402
+from cpp_mujoco.ls_imagine.jump_labels import JumpLabeler, Resolved, RunningStats
 
 
 def _warm(lab: JumpLabeler, n: int = 2, p: float = 0.1, s: float = 0.1):

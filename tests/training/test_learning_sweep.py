@@ -89,6 +89,6 @@ def test_extra_train_arguments_name_each_job():
 
     learning = load_benchmark("learning")
     jobs = learning.make_jobs(["HarvestLog-v0"], ["cpp"], [0, 1], 100, Path("runs/stage2"),
-                              ["--set", "init_from=runs/near/{task}-{agent}-{seed}", "--set", "spawn_distance=[4.6, 7.0]"])
-    assert [j.extra for j in jobs] == [("--set", f"init_from=runs/near/HarvestLog-v0-cpp-{s}", "--set",
-                                        "spawn_distance=[4.6, 7.0]") for s in (0, 1)]
+                              ["--set", "run.init_from=runs/near/{task}-{agent}-{seed}", "--set", "env.spawn_distance=[4.6, 7.0]"])
+    assert [j.extra for j in jobs] == [("--set", f"run.init_from=runs/near/HarvestLog-v0-cpp-{s}", "--set",
+                                        "env.spawn_distance=[4.6, 7.0]") for s in (0, 1)]

@@ -72,7 +72,7 @@ def test_train_refuses_incompatible_resume_naming_fields(run_copy):
     result = cli(train_args(run_copy, steps=400, extra=["--prefill", "40", "--set", "agent.behavior.horizon=7"]))
     assert result.returncode == 2
     assert "refusing to resume" in result.stderr
-    assert "prefill (saved 80, now 40)" in result.stderr
-    assert "agent_config.behavior.horizon (saved 5, now 7)" in result.stderr
+    assert "run.prefill (saved 80, now 40)" in result.stderr
+    assert "agent.behavior.horizon (saved 5, now 7)" in result.stderr
     assert (run_copy / "metrics.jsonl").read_text() == before
-    assert json.loads((run_copy / "config.json").read_text())["prefill"] == 80
+    assert json.loads((run_copy / "config.json").read_text())["run"]["prefill"] == 80

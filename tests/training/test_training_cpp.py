@@ -29,8 +29,8 @@ def _equal(a, b, path="state") -> None:
 
 @pytest.mark.filterwarnings("ignore:precision='bfloat16' on a CPU without native:UserWarning")
 @pytest.mark.parametrize("agent,flags", [("cpp", []), ("cpp_no_pacc", []), ("cpp_no_dmis", []), ("cpp_no_umpr", []),
-                                         ("cpp", ["--set", "pacc=calibrated", "--set", "intrinsic_reward=potential",
-                                                  "--set", "agent.precision=bfloat16", "--set", "rewarded_fraction=0.25"])],
+                                         ("cpp", ["--set", "cpp.pacc=calibrated", "--set", "ls_imagine.intrinsic_reward=potential",
+                                                  "--set", "agent.precision=bfloat16", "--set", "replay.rewarded_fraction=0.25"])],
                          ids=["cpp", "cpp_no_pacc", "cpp_no_dmis", "cpp_no_umpr", "cpp-calibrated-potential-bfloat16"])
 def test_cpp_run(tmp_path, agent, flags):
     from training_helpers import cli, train_args
@@ -70,7 +70,7 @@ def test_cpp_run(tmp_path, agent, flags):
         assert np.isclose(theta[:, None], [0.5, 0.6, 0.7], atol=1e-6).any(1).all()   # θ_base(φ), not modulated
     if flags:
         saved = json.loads((logdir / "config.json").read_text())
-        assert saved["pacc"] == "calibrated" and saved["intrinsic_reward"] == "potential"
+        assert saved["cpp"]["pacc"] == "calibrated" and saved["ls_imagine"]["intrinsic_reward"] == "potential"
         assert state["observers"][0]["affordance"]["intrinsic"]["kind"] == "potential"
     elif agent == "cpp":
         _round_trip(state, logdir)
@@ -87,7 +87,7 @@ def _round_trip(state, logdir):
     saved = state["observers"][0]
     cfg = json.loads((logdir / "config.json").read_text())
     cog = saved["cognition"]
-    aff = AffordanceObserver(cfg["task"], cog["num_envs"], (64, 64, 3), predictor=AffordancePredictor.load())
+    aff = AffordanceObserver(cfg["env"]["task"], cog["num_envs"], (64, 64, 3), predictor=AffordancePredictor.load())
     obs = CognitionObserver(aff, cog["num_envs"], cog["feature_dim"], cog["action_dim"],
                             CognitionConfig.for_agent("cpp"))
     fresh = obs.state_dict()

@@ -22,7 +22,7 @@ def test_init_from_loads_the_agent_and_starts_everything_else_fresh(tiny_run, tm
     newest = ckpt.latest(source / "checkpoints")
     saved = ckpt.load(newest, with_replay=False)[1]["agent"]
     # Another task variant, seed and training hyperparameters: what a curriculum stage changes.
-    t = trainer(tmp_path / "stage2", "--seed", "3", "--set", f"init_from={source}", "--set", "spawn_distance=[4.6, 7.0]",
+    t = trainer(tmp_path / "stage2", "--seed", "3", "--set", f"run.init_from={source}", "--set", "env.spawn_distance=[4.6, 7.0]",
                 "--set", "agent.behavior.entropy=1e-5", "--set", "agent.actor_opt.lr=1e-5")
     t.setup()
     try:
@@ -36,7 +36,7 @@ def test_init_from_loads_the_agent_and_starts_everything_else_fresh(tiny_run, tm
     rows = [json.loads(line) for line in (tmp_path / "stage2" / "metrics.jsonl").read_text().splitlines()]
     assert {"kind": "init", "initialised_from": str(newest)}.items() <= rows[0].items()
     # A named checkpoint directory works too, and a run that resumes its own checkpoint ignores init_from.
-    named = trainer(tmp_path / "named", "--set", f"init_from={newest}")
+    named = trainer(tmp_path / "named", "--set", f"run.init_from={newest}")
     named.setup()
     assert named.initialised_from == str(newest)
     named.close()
@@ -45,8 +45,8 @@ def test_init_from_loads_the_agent_and_starts_everything_else_fresh(tiny_run, tm
 def test_init_replay_also_starts_with_the_source_replay(tiny_run, tmp_path):
     source = tiny_run[0]
     manifest, state, saved_replay = ckpt.load(ckpt.latest(source / "checkpoints"))
-    t = trainer(tmp_path / "stage2", "--set", f"init_from={source}", "--set", "init_replay=true",
-                "--set", "replay_capacity=2000")
+    t = trainer(tmp_path / "stage2", "--set", f"run.init_from={source}", "--set", "run.init_replay=true",
+                "--set", "replay.capacity=2000")
     t.setup()
     try:
         assert len(t.replay) == int(saved_replay["count"].sum()) > 0
@@ -57,31 +57,31 @@ def test_init_replay_also_starts_with_the_source_replay(tiny_run, tmp_path):
         t.close()
     # Without init_from there is nothing to carry; a checkpoint without a replay is refused.
     with pytest.raises(ValueError, match="set init_from too"):
-        trainer(tmp_path / "a", "--set", "init_replay=true")
+        trainer(tmp_path / "a", "--set", "run.init_replay=true")
     bare = ckpt.save(tmp_path / "bare", 240, state, None, manifest["config"])
     with pytest.raises(IncompatibleConfig, match="holds no replay; nothing was loaded"):
-        trainer(tmp_path / "b", "--set", f"init_from={bare}", "--set", "init_replay=true").setup()
+        trainer(tmp_path / "b", "--set", f"run.init_from={bare}", "--set", "run.init_replay=true").setup()
     # Another intrinsic reward is recomputed from the replay's affordance maps
     # (tests/training/test_training_relabel.py); a dreamerv3 replay has none, so the run does not start.
     with pytest.raises(IncompatibleConfig, match="intrinsic_sigma.*no affordance maps"):
-        trainer(tmp_path / "c", "--set", f"init_from={source}", "--set", "init_replay=true",
-                "--set", "replay_capacity=2000", "--set", "intrinsic_sigma=0.2").setup()
+        trainer(tmp_path / "c", "--set", f"run.init_from={source}", "--set", "run.init_replay=true",
+                "--set", "replay.capacity=2000", "--set", "ls_imagine.intrinsic_sigma=0.2").setup()
     with pytest.raises(ValueError, match="intrinsic_sigma must be > 0"):
-        trainer(tmp_path / "d", "--set", "intrinsic_sigma=0")
+        trainer(tmp_path / "d", "--set", "ls_imagine.intrinsic_sigma=0")
 
 
 def test_init_from_refuses_another_agent_or_config_and_a_missing_checkpoint(tiny_run, tmp_path):
     source = tiny_run[0]
     with pytest.raises(IncompatibleConfig, match="holds a 'dreamerv3' agent; this run trains 'cpp'"):
-        trainer(tmp_path / "a", "--agent", "cpp", "--set", f"init_from={source}").setup()
-    other = trainer(tmp_path / "b", "--set", f"init_from={source}", "--set", "agent.world_model.rssm.deter=96")
+        trainer(tmp_path / "a", "--agent", "cpp", "--set", f"run.init_from={source}").setup()
+    other = trainer(tmp_path / "b", "--set", f"run.init_from={source}", "--set", "agent.world_model.rssm.deter=96")
     with pytest.raises(IncompatibleConfig, match=r"differs in \['world_model.rssm.deter'\]; nothing was loaded"):
         other.setup()
     with pytest.raises(ValueError, match="no checkpoint there"):
-        trainer(tmp_path / "c", "--set", f"init_from={tmp_path / 'nowhere'}").setup()
+        trainer(tmp_path / "c", "--set", f"run.init_from={tmp_path / 'nowhere'}").setup()
     # Bad input, so the CLI says so without a traceback.
     args = ["train", *TINY, "--steps", "120", "--logdir", str(tmp_path / "d"), "--no-progress",
-            "--set", f"init_from={tmp_path / 'nowhere'}"]
+            "--set", f"run.init_from={tmp_path / 'nowhere'}"]
     assert main(args) == 2
 
 
@@ -89,7 +89,7 @@ def test_a_resumed_stage_continues_from_its_own_checkpoint(tiny_run, tmp_path):
     from training_helpers import cli, train_args
 
     logdir = tmp_path / "stage2"
-    extra = ["--set", f"init_from={tiny_run[0]}"]
+    extra = ["--set", f"run.init_from={tiny_run[0]}"]
     first = cli(train_args(logdir, steps=160, extra=extra))
     assert first.returncode == 0, first.stdout + first.stderr
     again = cli(train_args(logdir, steps=240, extra=extra))

@@ -8,8 +8,9 @@ rewards and long-term returns G, and keeps everything else.
 import numpy as np
 import pytest
 
+from cpp_mujoco.ls_imagine.long_term import LSImagineConfig
 from cpp_mujoco.ls_imagine.observer import AffordanceObserver
-from cpp_mujoco.training.config import with_defaults
+from cpp_mujoco.training.config import TrainConfig
 from cpp_mujoco.training.replay import BASE_FIELDS, Replay
 
 SIZE, STEPS = 16, 150
@@ -42,10 +43,11 @@ def observer(kind: str, sigma: float, scale: float = 1.0, labels: bool = True) -
                               labels=labels, intrinsic_scale=scale, intrinsic_reward=kind, intrinsic_sigma=sigma)
 
 
-def settings(obs: AffordanceObserver) -> dict:
+def settings(obs: AffordanceObserver) -> TrainConfig:
+    """The config of a run whose observer is `obs` (what `relabel` reads of its source run)."""
     p = obs.pipe
-    return with_defaults({"intrinsic_reward": p.intrinsic.kind, "intrinsic_scale": p.intrinsic.scale,
-                          "intrinsic_sigma": p.intrinsic_sigma})
+    return TrainConfig(ls_imagine=LSImagineConfig(intrinsic_reward=p.intrinsic.kind, intrinsic_scale=p.intrinsic.scale,
+                                                  intrinsic_sigma=p.intrinsic_sigma))
 
 
 def collect(obs: AffordanceObserver, capacity: int = 1000) -> Replay:

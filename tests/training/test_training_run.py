@@ -23,7 +23,7 @@ def test_tiny_run_outputs(tiny_run):
     names = [p.name for p in ckpt.list_checkpoints(logdir / "checkpoints")]
     assert names == ["ckpt-000000160", "ckpt-000000240"]
     manifest = ckpt.verify(logdir / "checkpoints" / names[-1])
-    assert manifest["config"]["steps"] == 240
+    assert manifest["config"]["run"]["steps"] == 240
     # Eval JSON: the paper protocol on held-out seeds.
     ev = json.loads((logdir / "eval.json").read_text())
     assert ev["episodes"] == 2 and 0 <= ev["success_rate"] <= 100
@@ -31,7 +31,7 @@ def test_tiny_run_outputs(tiny_run):
     assert all(r["seed"] >= 2 ** 31 for r in ev["per_episode"])
     assert all(r["steps_to_success"] == (r["steps"] if r["success"] else 50) for r in ev["per_episode"])
     config = json.loads((logdir / "config.json").read_text())
-    assert config["agent_config"]["batch_size"] == 2 and config["preset"] == "debug"
+    assert config["agent"]["batch_size"] == 2 and config["agent"]["preset"] == "debug" and config["recipes"] == ["debug"]
 
 
 def test_two_async_envs(tmp_path):

@@ -49,7 +49,7 @@ def runs(tmp_path_factory):
     mp.setattr(live, "LiveView", Spy)
     try:
         cfg_v = _cfg(root / "view", True)
-        assert cfg_v.view is True
+        assert cfg_v.run.view is True
         report_v = live.train_with_view(cfg_v, port=0)
     finally:
         mp.undo()
@@ -74,9 +74,9 @@ def test_train_view_feeds_the_page_without_changing_training(runs):
 
 def test_view_is_a_runtime_field():
     a = _cfg(Path("/tmp/x"), False).to_dict()
-    b = dict(a, view=True)
+    b = {**a, "run": {**a["run"], "view": True}}
     assert config_diff(a, b) == []
-    old = {k: v for k, v in a.items() if k != "view"}  # configs saved before the field existed
+    old = {**a, "run": {k: v for k, v in a["run"].items() if k != "view"}}  # saved before the field existed
     assert config_diff(old, b) == []
 
 

@@ -1,0 +1,74 @@
+"""The `env` section of a run's config: which task, which variant of it, how many envs.
+
+`EnvConfig.resolved()` validates it: the task id becomes its canonical form (an unknown id lists
+the valid ones), a variant field a task kind does not have is refused, and the fields left to
+derive are filled.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Literal
+
+from cpp_mujoco.envs.spec import spawn_rules
+
+DEFAULT_ACTION_REPEAT = 2   # dm_control tasks (DreamerV3's DMC setting)
+
+
+@dataclass
+class EnvConfig:
+    task: str = "HarvestLog-v0"           # a cpp_mujoco task (short or full id) or dmc/<domain>-<task>
+    num_envs: int = 1                     # envs stepped together (a gymnasium vector env)
+    vector: Literal["sync", "async"] = "sync"
+    max_episode_steps: int | None = None  # override the task's time limit (a curriculum stage, tests)
+    # cpp_mujoco tasks: [min, max] m from the nearest target at spawn, replacing the task's rule, or
+    # a list of such ranges, one drawn per episode (docs/decisions.md "`spawn_distance` mixtures");
+    # None: the task's own rule
+    spawn_distance: list | None = None
+    action_repeat: int | None = None      # dmc only (default 2)
+    dmc_bins: int = 3                     # dmc only: bins per action dimension (docs/decisions.md)
+
+    def __post_init__(self):
+        if self.num_envs < 1:
+            raise ValueError(f"env.num_envs must be >= 1, got {self.num_envs}")
+        if self.max_episode_steps is not None and self.max_episode_steps < 1:
+            raise ValueError(f"env.max_episode_steps must be >= 1, got {self.max_episode_steps}")
+
+    @property
+    def is_dmc(self) -> bool:
+        return self.task.startswith("dmc/")
+
+    def resolved(self) -> "EnvConfig":
+        """Validated, with the canonical task id and every derivable field filled."""
+        cfg = dataclasses.replace(self, task=canonical_task(self.task))
+        if cfg.is_dmc:
+            if cfg.spawn_distance is not None:
+                raise ValueError(f"env.spawn_distance changes where a forager spawns; dmc tasks have none ({cfg.task})")
+            if cfg.action_repeat is None:
+                cfg.action_repeat = DEFAULT_ACTION_REPEAT
+        elif cfg.action_repeat is not None:
+            raise ValueError(f"env.action_repeat is a dm_control setting; {cfg.task} steps at its own 20 Hz")
+        if cfg.spawn_distance is not None:
+            ranges = [[r.min_target_distance, r.max_target_distance] for r in spawn_rules(cfg.spawn_distance)]
+            cfg.spawn_distance = ranges[0] if len(ranges) == 1 else ranges
+        return cfg
+
+
+def canonical_task(task: str) -> str:
+    """Validated task id: `cpp_mujoco/<Name>-v0` or `dmc/<domain>-<task>`."""
+    if task.startswith("dmc/"):
+        from cpp_mujoco.envs.dmc import validate_dmc_task
+
+        return validate_dmc_task(task)
+    from cpp_mujoco.envs.registration import get_spec
+
+    try:
+        return get_spec(task).id
+    except ValueError as e:
+        raise ValueError(f"{e}; or a dm_control pixel task dmc/<domain>-<task>, e.g. dmc/cartpole-swingup") from None
+
+
+def short_task(task: str) -> str:
+    """`HarvestLog-v0` for `cpp_mujoco/HarvestLog-v0`, `dmc-cartpole-swingup` for a dmc task."""
+    return task.split("/", 1)[1] if task.startswith("cpp_mujoco/") else task.replace("/", "-")
