@@ -3,7 +3,7 @@ bfloat16 (AgentConfig.precision).
 
     python benchmarks/agent_update.py [--presets cpu paper] [--precisions float32 bfloat16] [--threads 2]
                                       [--agents dreamerv3 ls_imagine cpp] [--no-compile]
-                                      [--out benchmarks/results] [--name agent_update]
+                                      --out benchmarks/results [--name agent_update]
 
 Each case runs in its own process (so a crash, a compile failure or running out of memory is
 recorded instead of ending the benchmark) on random data of the forager's spaces: rgb 64x64x3,
@@ -11,7 +11,8 @@ inventory (8,), Discrete(12), batch batch_size x batch_length of the preset, wit
 each agent trains on (ls_imagine: affordance map, zoomed pair, jump labels on 30 % of the steps;
 cpp: also φ, the memory context and θ). `--agents` defaults to dreamerv3, the core. The first
 `warmup` updates (which include compilation) are timed separately from the next `updates`.
-Writes <name>.json and <name>.md.
+Prints the table; `--out DIR` writes DIR/<name>.json and DIR/<name>.md (the committed ones:
+benchmarks/results).
 """
 
 from __future__ import annotations
@@ -109,7 +110,9 @@ def main() -> None:
                         choices=["dreamerv3", "ls_imagine", "cpp", "cpp_no_pacc", "cpp_no_dmis", "cpp_no_umpr"])
     parser.add_argument("--no-compile", action="store_true", help="skip the torch.compile cases")
     parser.add_argument("--timeout", type=float, default=1800, help="seconds per case")
-    parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="write OUT/<name>.json and OUT/<name>.md (the committed ones: benchmarks/results); "
+                             "default: print the table, write nothing")
     parser.add_argument("--name", default="agent_update", help="output file stem")
     parser.add_argument("--case", nargs=5, metavar=("PRESET", "COMPILE", "PRECISION", "THREADS", "AGENT"),
                         help=argparse.SUPPRESS)
@@ -143,8 +146,6 @@ def main() -> None:
 
     machine = {"platform": platform.platform(), "processor": platform.processor() or platform.machine(),
                "torch": torch.__version__, "threads": args.threads, "device": "cpu"}
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / f"{args.name}.json").write_text(json.dumps({"machine": machine, "results": results}, indent=2) + "\n")
     command = "python benchmarks/agent_update.py " + " ".join(sys.argv[1:])
     lines = ["# Agent update time", "", f"Command: `{command.strip()}`", "",
              f"Machine: {machine['platform']}, torch {machine['torch']}, CPU, {args.threads} threads.", "",
@@ -164,8 +165,13 @@ def main() -> None:
             lines.append(f"{head} {r['batch']} | {r['ac_cond_dim']} | {r['s_per_update']:.2f} | "
                          f"{r['min_s']:.2f} | {r['warmup_updates']}, {r['warmup_s']:.1f} | "
                          f"{r['peak_rss_gib']:.1f} | {load} | |")
-    (args.out / f"{args.name}.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
+    if args.out is None:   # the committed results change only when asked
+        print("(nothing written: --out writes the files)", file=sys.stderr)
+        return
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / f"{args.name}.json").write_text(json.dumps({"machine": machine, "results": results}, indent=2) + "\n")
+    (args.out / f"{args.name}.md").write_text("\n".join(lines) + "\n")
 
 
 if __name__ == "__main__":

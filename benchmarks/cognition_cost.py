@@ -1,10 +1,11 @@
 """Per-step cost (microseconds) of the CPP cognition modules for one env.
 
-    python benchmarks/cognition_cost.py --feature-dim 256
+    python benchmarks/cognition_cost.py --feature-dim 256 --out benchmarks/results
 
-Writes benchmarks/results/cognition_cost.json and .md.  Each number is the median over --repeats of the
-mean per-step time over --steps steps, measured with time.perf_counter on synthetic inputs.  The episodic
-memory is measured empty, at 20% and at 100% of --capacity (retrieval is linear in its size).
+Prints the table; --out DIR writes DIR/cognition_cost.json and .md (the committed ones: benchmarks/results).
+Each number is the median over --repeats of the mean per-step time over --steps steps, measured with
+time.perf_counter on synthetic inputs.  The episodic memory is measured empty, at 20% and at 100% of
+--capacity (retrieval is linear in its size).
 """
 
 from __future__ import annotations
@@ -65,7 +66,9 @@ def main(argv=None):
     p.add_argument("--blas-threads", default="1",
                    help="OPENBLAS/OMP/MKL_NUM_THREADS unless already set (multi-threaded gemv on a busy 2-core "
                         "CPU is several times slower)")
-    p.add_argument("--out", default=str(Path(__file__).resolve().parent / "results"))
+    p.add_argument("--out", default=None,
+                   help="write OUT/cognition_cost.json and OUT/cognition_cost.md (the committed ones: "
+                        "benchmarks/results); default: print the table, write nothing")
     a = p.parse_args(argv)
     D, A, C = a.feature_dim, a.action_dim, a.capacity
     rng = np.random.default_rng(0)
@@ -118,9 +121,6 @@ def main(argv=None):
             "map_size": a.map_size, "steps": S, "repeats": a.repeats, "numpy": np.__version__,
             "blas_threads": os.environ.get("OPENBLAS_NUM_THREADS"), "cpu_count": os.cpu_count(),
             "python": platform.python_version(), "machine": platform.machine(), "processor": platform.processor()}
-    out = Path(a.out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "cognition_cost.json").write_text(json.dumps({"meta": meta, "us_per_step": results}, indent=2) + "\n")
     lines = [f"`{meta['command']}`", "",
              f"Per-step cost of the cognition modules, one env, feature dim {D}, action dim {A}, "
              f"episodic capacity {C}, affordance map {a.map_size}x{a.map_size} "
@@ -128,8 +128,14 @@ def main(argv=None):
              f"BLAS threads {meta['blas_threads']}, {meta['cpu_count']} CPUs).", "",
              "| part | us / step |", "|---|---:|"]
     lines += [f"| {k} | {v:.1f} |" for k, v in results.items()]
-    (out / "cognition_cost.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
+    if a.out is None:   # the committed results change only when asked
+        print("(nothing written: --out writes the files)", file=sys.stderr)
+        return
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "cognition_cost.json").write_text(json.dumps({"meta": meta, "us_per_step": results}, indent=2) + "\n")
+    (out / "cognition_cost.md").write_text("\n".join(lines) + "\n")
 
 
 if __name__ == "__main__":

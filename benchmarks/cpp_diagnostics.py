@@ -1,7 +1,9 @@
 """CPP cognition diagnostics on oracle rollouts.
 
-    MUJOCO_GL=egl python benchmarks/cpp_diagnostics.py --episodes 6 --max-steps 300
-    MUJOCO_GL=egl python benchmarks/cpp_diagnostics.py --checkpoint RUN_DIR --episodes 6 --max-steps 300
+    MUJOCO_GL=egl python benchmarks/cpp_diagnostics.py --episodes 6 --max-steps 300 \
+        --out benchmarks/results/cpp_diagnostics
+    MUJOCO_GL=egl python benchmarks/cpp_diagnostics.py --checkpoint RUN_DIR --episodes 6 --max-steps 300 \
+        --out benchmarks/results/cpp_diagnostics
 
 Without ``--checkpoint``: for HarvestLog-v0 and ShearSheep-v0, seeded episodes of the scripted oracle
 policy drive an *untrained* CPP agent (preset `debug` by default; it only supplies the embedding e_t
@@ -12,7 +14,8 @@ Two conditions for M_t (and the agent's affordance channel): the simulator's ora
 shipped U-Net. The env's actions come from the oracle, not from the agent.
 Per step: PACC phase vs info["phase_gt"], Progress, memory size, τ, U_t, θ_t, jump flag.
 Also the per-step cost of observe+commit vs the agent's policy forward (1 env).
-Writes benchmarks/results/cpp_diagnostics/{report.md, report.json, *.png}.
+Prints the report; ``--out DIR`` writes DIR/{report.md, report.json, *.png} (the committed ones:
+benchmarks/results/cpp_diagnostics).
 
 With ``--checkpoint RUN_DIR`` (a trained CPP run): the run's agent supplies e_t, r̂_t and ô_t, and the
 training loop's own `CognitionObserver` (U-Net maps, cognition stack, CPP's jump decision, jump labels
@@ -23,7 +26,7 @@ docs/decisions.md "UMPR scaled to our signals" and "Jump labels: gate, expiry, z
 ``after`` (the run's own config). Reports θ_t's spread per phase_gt and per PACC phase and its
 relation to U_t, and the jump labels: count, Δ histogram, share of Δ = 1 and of labels that expire
 unreached at the 64-step cap (trained as Δ = 64 before, masked after).
-Writes benchmarks/results/cpp_diagnostics/trained.{md,json} and trained_*.png.
+Prints the report; ``--out DIR`` writes DIR/trained.{md,json} and DIR/trained_*.png.
 """
 
 from __future__ import annotations
@@ -34,6 +37,9 @@ import json
 import sys
 import time
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from report import write_report  # noqa: E402
 
 import gymnasium as gym
 import numpy as np
@@ -50,7 +56,6 @@ from cpp_mujoco.envs.labels import LABEL_STYLES, LabelStyle
 from cpp_mujoco.envs.oracles import POLICIES
 from cpp_mujoco.ls_imagine.long_term import affordance_channel
 
-OUT = Path(__file__).resolve().parent / "results" / "cpp_diagnostics"
 PHASES = ("explore", "approach", "complete")
 TASKS = ("HarvestLog-v0", "ShearSheep-v0")
 CONDITIONS = ("oracle_map", "unet_map")
@@ -266,7 +271,7 @@ def explain(S: dict) -> str:
         "memory term, except through the agent's affordance input channel.")
 
 
-def write_md(rep: dict, path: Path) -> None:
+def report_md(rep: dict) -> str:
     S, C = rep["summary"], rep["cost"]
     a = rep["args"]
     L = [f"# CPP cognition diagnostics (issue 6, must-show 3 and 4)", "", "```", rep["command"], "```", "",
@@ -316,7 +321,7 @@ def write_md(rep: dict, path: Path) -> None:
           f"| `cog.observe + cog.commit` isolated, 2000 random steps (memory grows from 0) | {C['cog_isolated_us_median']:.0f} | {C['cog_isolated_us_mean']:.0f} |",
           "", "Plots: " + ", ".join(f"`{f}`" for f in rep["plots"]) + " (trace: Progress, θ_t, U_t, s_t with the "
           "phase_gt band on top and the PACC band below it, episode 0; memory: episodic memory size and τ_t over all steps).", ""]
-    path.write_text("\n".join(L))
+    return "\n".join(L)
 
 
 # --------------------------------------------------------------------- a trained agent (--checkpoint)
@@ -472,7 +477,7 @@ def regulation_plots(results: dict, out: Path) -> list[str]:
     return files
 
 
-def write_regulation_md(rep: dict, path: Path) -> None:
+def regulation_md(rep: dict) -> str:
     S, a = rep["summary"], rep["args"]
     f2 = lambda d: "-" if d is None else f"{d['mean']:.3f} ± {d['std']:.3f} ({d['q05']:.2f}/{d['q50']:.2f}/{d['q95']:.2f})"  # noqa: E731
     L = ["# UMPR and jump labels on a trained CPP agent", "", "```", rep["command"], "```", "",
@@ -511,7 +516,7 @@ def write_regulation_md(rep: dict, path: Path) -> None:
             L.append(f"| {t} | {rule} | {d['decision_rate']:.3f} | {lab['jumps']} | {lab['reached']} | {lab['expired']} | "
                      f"{lab['open_at_episode_end']} | {lab['delta1_frac']:.2f} | {lab['expired_frac']:.2f} | {hist} |")
     L += ["", "Plots: " + ", ".join(f"`{f}`" for f in rep["plots"]) + ".", ""]
-    path.write_text("\n".join(L))
+    return "\n".join(L)
 
 
 def main_trained(args) -> None:
@@ -530,15 +535,15 @@ def main_trained(args) -> None:
             results[task][rule], summary[task][rule] = r, regulation_summary(r)
             print(task, rule, json.dumps({"theta": summary[task][rule]["theta"], "labels": summary[task][rule]["labels"]}),
                   f"{time.time() - t0:.0f}s", flush=True)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    files = regulation_plots(results, out)
+    out = Path(args.out) if args.out else None   # without --out: printed, not written (no plots)
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+    files = regulation_plots(results, out) if out is not None else []
     report = {"command": command_line(sys.argv[1:]), "args": vars(args),
               "agent": f"{run_cfg.run.agent} from {ck} (trained {manifest['step']} env steps on {run_cfg.env.task}, "
                        f"preset {run_cfg.agent.preset})",
               "rules": RULES, "summary": summary, "plots": files, "wall_s": time.time() - t0}
-    (out / "trained.json").write_text(json.dumps(report, indent=1))
-    write_regulation_md(report, out / "trained.md")
+    write_report(out / "trained" if out else None, report, regulation_md(report))
 
 
 def command_line(argv: list[str]) -> str:
@@ -553,12 +558,16 @@ def main() -> None:
     p.add_argument("--preset", default="debug")
     p.add_argument("--checkpoint", help="a trained CPP run (or checkpoint): compare UMPR and jump labels, before/after")
     p.add_argument("--tasks", nargs="+", default=list(TRAINED_TASKS), help="with --checkpoint: the tasks")
-    p.add_argument("--out", default=str(OUT), help="with --checkpoint: where trained.{md,json} go")
+    p.add_argument("--out", default=None,
+                   help="write the report and plots into folder OUT (the committed ones: "
+                        "benchmarks/results/cpp_diagnostics); default: print the report, write nothing")
     args = p.parse_args()
     torch.set_num_threads(1)
     if args.checkpoint:
         return main_trained(args)
-    OUT.mkdir(parents=True, exist_ok=True)
+    out = Path(args.out) if args.out else None   # without --out: printed, not written (no plots)
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
     predictor = AffordancePredictor.load()
     results, summary = {}, {}
     t0 = time.time()
@@ -588,12 +597,11 @@ def main() -> None:
             "cog_isolated_us_median": float(np.median(cog_only) * 1e6),
             "cog_isolated_us_mean": float(cog_only.mean() * 1e6), "embed_dim": int(agent.embed_dim),
             "final_memory_sizes_in_rollouts": [summary[t][c]["memory_size_final"] for t in TASKS for c in CONDITIONS]}
-    files = plots(results, OUT)
+    files = plots(results, out) if out is not None else []
     report = {"command": command_line(sys.argv[1:]), "args": vars(args), "agent": f"cpp, preset {args.preset}, untrained (random weights)",
               "cognition_config": "CognitionConfig.for_agent('cpp')", "summary": summary, "cost": cost,
               "plots": files, "wall_s": time.time() - t0}
-    (OUT / "report.json").write_text(json.dumps(report, indent=1))
-    write_md(report, OUT / "report.md")
+    write_report(out / "report" if out else None, report, report_md(report))
     print(json.dumps(cost, indent=1))
 
 

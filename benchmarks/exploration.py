@@ -1,7 +1,7 @@
 """How far a policy gets from where it spawned, and whether it ever sees an affordance signal.
 
     MUJOCO_GL=egl python benchmarks/exploration.py --task HarvestLog-v0 --episodes 20 \
-        --checkpoints runs/learning/HarvestLog-v0-cpp-0 --checkpoint-episodes 5
+        --checkpoints runs/learning/HarvestLog-v0-cpp-0 --checkpoint-episodes 5 --out benchmarks/results/exploration
 
 The from-scratch learning runs (docs/experiments/2026-12-13-from-scratch.md) never collect a
 success, so their only reward is the gated
@@ -15,7 +15,8 @@ a direction), and the actor of trained checkpoints (its mode, with its own cogni
 evaluation). From the oracle's episodes it also bins the U-Net score by target distance: how close
 an agent must come before the score carries any signal.
 
-Writes ``benchmarks/results/exploration.json`` and ``exploration.md``.
+Prints the tables; ``--out OUT`` writes ``OUT.json`` and ``OUT.md`` (the committed ones:
+``benchmarks/results/exploration``).
 """
 
 from __future__ import annotations
@@ -37,7 +38,9 @@ from cpp_mujoco.envs.config import canonical_task
 from cpp_mujoco.envs.labels import LABEL_STYLES
 from cpp_mujoco.envs.oracles import POLICIES
 
-RESULTS = Path(__file__).resolve().parent / "results"
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from report import write_report  # noqa: E402
+
 SIGNAL = 0.05                                  # a score above this counts as "a target is in view"
 DISTANCE_BINS = (0.0, 5.0, 10.0, 15.0, 20.0, 30.0, 45.0, np.inf)
 FIRST_SEED = 20_000                            # apart from training, eval and calibration seeds
@@ -162,7 +165,9 @@ def main(argv: list[str] | None = None) -> None:
                    help="override the task's spawn rule (m to the nearest target), as the run measured did")
     p.add_argument("--affordance-labels", default="reach", choices=sorted(LABEL_STYLES),
                    help="which shipped affordance nets score the frames (training's affordance_labels)")
-    p.add_argument("--out", default=str(RESULTS / "exploration"))
+    p.add_argument("--out", default=None,
+                   help="write OUT.json and OUT.md (the committed ones: benchmarks/results/exploration); "
+                        "default: print the tables, write nothing")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
     task = canonical_task(args.task)   # validates; lists the valid ids
@@ -183,11 +188,8 @@ def main(argv: list[str] | None = None) -> None:
     env.close()
     profile = score_by_distance(oracle_rows) if oracle_rows else []
     command = "MUJOCO_GL=egl python benchmarks/exploration.py " + " ".join(sys.argv[1:] if argv is None else argv)
-    out = Path(args.out)
-    out.with_suffix(".json").write_text(json.dumps({"task": task, "command": command, "signal": SIGNAL,
-                                                    "policies": summary, "score_by_distance": profile}, indent=2))
-    out.with_suffix(".md").write_text(markdown(task, summary, profile, command))
-    print(markdown(task, summary, profile, command))
+    write_report(args.out, {"task": task, "command": command, "signal": SIGNAL, "policies": summary,
+                            "score_by_distance": profile}, markdown(task, summary, profile, command), indent=2)
 
 
 if __name__ == "__main__":

@@ -1,7 +1,8 @@
 """The learning benchmark: agent x task x seed training runs at a fixed budget, scheduled on Ray.
 
     MUJOCO_GL=egl python benchmarks/learning.py \
-        --tasks HarvestLog-v0 ShearSheep-v0 --agents dreamerv3 ls_imagine cpp --seeds 0 1 --steps 20000
+        --tasks HarvestLog-v0 ShearSheep-v0 --agents dreamerv3 ls_imagine cpp --seeds 0 1 --steps 20000 \
+        --out benchmarks/results/learning
     python benchmarks/learning.py ... --address auto        # join a running cluster (`ray start --head`)
 
 Every job is one `cpp-mujoco train` process (the `cpu` recipe unless `-- --preset ...`), run by a
@@ -10,8 +11,10 @@ directory is `<runs>/<task>-<agent>-<seed>`, so rerunning the same sweep resumes
 run from its last checkpoint and skips finished ones (`train` itself does that), and a job whose
 process dies is retried once by Ray, resuming the same way.
 
-When all jobs are done the results are collected into `--out`: each run's config.json, eval.json
-and metrics.jsonl (not its checkpoints), and eval-sample.json / eval-task[-sample].json where
+When all jobs are done the results are collected into `--out` (the committed ones:
+`benchmarks/results/learning`; without it, into `<runs>/collected`, outside the repository unless
+`--runs` is inside it): each run's config.json, eval.json and metrics.jsonl (not its
+checkpoints), and eval-sample.json / eval-task[-sample].json where
 `cpp-mujoco eval --mode sample` / `--task-defaults` wrote them, under `runs/`; Tables 2-4 and
 learning curves built by `cpp-mujoco table` under `tables/` (and from the evaluations on the task
 itself under `tables_on_task/`, where there are any); the uniform random policy evaluated on
@@ -251,7 +254,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1])
     p.add_argument("--steps", type=int, default=20_000, help="env steps per run (the budget)")
     p.add_argument("--runs", default="runs/learning", help="directory of the run directories")
-    p.add_argument("--out", default="benchmarks/results/learning", help="where the collected results go")
+    p.add_argument("--out", default=None,
+                   help="the folder the results are collected into (the committed ones: benchmarks/results/learning); "
+                        "default: <runs>/collected")
     p.add_argument("--address", default=None, help="Ray cluster to join ('auto' or host:port); default: a local Ray")
     p.add_argument("--num-cpus", type=int, default=None, help="CPUs of the local Ray (default: all)")
     p.add_argument("--cpus-per-job", type=float, default=1.0)
@@ -261,12 +266,15 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--collect-only", action="store_true", help="skip training; collect existing runs")
     p.add_argument("train_args", nargs="*", help="more `cpp-mujoco train` arguments, after --")
     args = p.parse_args(argv)
-    runs, out = Path(args.runs).resolve(), Path(args.out)
+    runs = Path(args.runs).resolve()
+    out = Path(args.out) if args.out else runs / "collected"   # the committed results change only when asked
     jobs = make_jobs(args.tasks, args.agents, args.seeds, args.steps, runs, args.train_args)
     results = [] if args.collect_only else run_sweep(jobs, args.address, args.cpus_per_job, args.num_cpus,
                                                      args.threads)
     command = "python benchmarks/learning.py " + " ".join(argv if argv is not None else sys.argv[1:])
     print(collect(jobs, results, out, command, args.random_episodes))
+    if args.out is None:
+        print(f"collected into {out} (--out writes them elsewhere, e.g. benchmarks/results/learning)")
 
 
 if __name__ == "__main__":

@@ -1,7 +1,8 @@
 """PACC with Table 5's thresholds on the raw affordance score vs the calibrated PACC (`pacc=calibrated`).
 
     MUJOCO_GL=egl python benchmarks/pacc_calibration.py \
-        --checkpoint runs/learning_zoom_s1/HarvestLog-v0-cpp-0 --affordance-labels zoom
+        --checkpoint runs/learning_zoom_s1/HarvestLog-v0-cpp-0 --affordance-labels zoom \
+        --out benchmarks/results/pacc_calibration
 
 Oracle episodes on HarvestLog-v0 (seeds 0..) drive the cognition stack exactly as
 `benchmarks/cpp_diagnostics.py` does, with a *trained* CPP agent supplying e_t, r̂_t and ô_t (a
@@ -12,7 +13,8 @@ cognition configs, the same frames: `paper` (`CognitionConfig.for_agent("cpp")`)
 `SCORE_RANGE`, the reward-weighted memory term). Reports PACC agreement with `info["phase_gt"]`,
 the confusion matrices, and the Eq. 15 split per phase_gt.
 
-Writes ``benchmarks/results/pacc_calibration.{json,md}``.
+Prints the table; ``--out OUT`` writes ``OUT.{json,md}`` (the committed ones:
+``benchmarks/results/pacc_calibration``).
 """
 
 from __future__ import annotations
@@ -35,7 +37,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from cpp_diagnostics import PHASES, confusion_table, rollout, summarise  # noqa: E402
 from report import command_line, write_report  # noqa: E402
 
-RESULTS = Path(__file__).resolve().parent / "results"
 TASK = "HarvestLog-v0"
 
 
@@ -68,7 +69,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--episodes", type=int, default=6)
     p.add_argument("--max-steps", type=int, default=400)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", default=str(RESULTS / "pacc_calibration"), help="output path without suffix")
+    p.add_argument("--out", default=None,
+                   help="write OUT.json and OUT.md (the committed ones: benchmarks/results/pacc_calibration); "
+                        "default: print the table, write nothing")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
     t0 = time.time()
@@ -90,8 +93,7 @@ def main(argv: list[str] | None = None) -> None:
               "agent": f"{run_cfg.run.agent} checkpoint {ck} (step {manifest.get('step')}, preset {run_cfg.agent.preset})",
               "labels": args.affordance_labels, "episodes": args.episodes, "max_steps": args.max_steps,
               "seed": args.seed, "summary": summary, "wall_s": time.time() - t0}
-    print(markdown(report))
-    write_report(args.out, report, markdown(report))
+    write_report(args.out, report, markdown(report))   # without --out: printed, not written
 
 
 if __name__ == "__main__":

@@ -2,7 +2,8 @@
 
     MUJOCO_GL=egl python benchmarks/phase_probe.py \\
         --checkpoint runs/learning_close_tr64h10/HarvestLog-v0-cpp-0/checkpoints/ckpt-000014000 \\
-        --episodes 40 --modes sample --phases own explore complete --seeds eval train
+        --episodes 40 --modes sample --phases own explore complete --seeds eval train \\
+        --out benchmarks/results/phase_probe
 
 CPP's actor and world model take the PACC phase as input (the one-hot eta(phi) of Eqs. 2 and 14),
 so the same weights can act differently in training and in evaluation when the phases there
@@ -19,7 +20,8 @@ with the actor's mode or its samples. Per condition it reports the success rate 
 policy's steps split over the phases; beside them, the split the run logged in training over the
 2,000 env steps before the checkpoint (``cpp/phase_*`` in metrics.jsonl).
 
-Writes ``benchmarks/results/phase_probe.{json,md}`` (or ``--out``).
+Prints the table; ``--out OUT`` writes ``OUT.{json,md}`` (the committed ones:
+``benchmarks/results/phase_probe``).
 """
 
 from __future__ import annotations
@@ -44,7 +46,6 @@ from cpp_mujoco.training.logging import metrics_rows
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from report import command_line, write_report  # noqa: E402
 
-RESULTS = Path(__file__).resolve().parent / "results"
 TRAINING_WINDOW = 2_000   # env steps before the checkpoint whose logged phase split is reported
 
 
@@ -125,7 +126,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--phases", nargs="+", choices=["own", *PHASES], default=["own", *PHASES])
     p.add_argument("--seeds", nargs="+", choices=["eval", "train"], default=["eval"],
                    help="held-out eval seeds, or the run's own training seeds (env 0, episodes 0..)")
-    p.add_argument("--out", default=str(RESULTS / "phase_probe"), help="output path without suffix")
+    p.add_argument("--out", default=None,
+                   help="write OUT.json and OUT.md (the committed ones: benchmarks/results/phase_probe); "
+                        "default: print the table, write nothing")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
     t0 = time.time()
@@ -153,8 +156,7 @@ def main(argv: list[str] | None = None) -> None:
               "episodes": args.episodes, "max_steps": limit, "conditions": conditions,
               "training_phase_split": training_phases(Path(cfg.run.logdir), int(manifest.get("step", 0))),
               "wall_s": time.time() - t0}
-    print(markdown(report))
-    write_report(args.out, report, markdown(report))
+    write_report(args.out, report, markdown(report))   # without --out: printed, not written
 
 
 if __name__ == "__main__":

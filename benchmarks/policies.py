@@ -1,15 +1,17 @@
 """Calibration of every task: oracle and uniform-random success over many seeds (docs/design.md "The five tasks").
 
-    python benchmarks/policies.py --episodes 100
+    python benchmarks/policies.py --episodes 100 --out benchmarks/results/policies
 
-writes ``benchmarks/results/policies.json`` and ``policies.md``: success rate and mean steps to
-success per task and policy. The bar: oracle >= 95 %, random <= 10 %.
+prints the success rate and mean steps to success per task and policy; ``--out OUT`` writes them
+to ``OUT.json`` and ``OUT.md`` (the committed ones: ``benchmarks/results/policies``). The bar:
+oracle >= 95 %, random <= 10 %.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -20,7 +22,8 @@ import cpp_mujoco  # noqa: F401  (registers the tasks)
 from cpp_mujoco.envs.oracles import POLICIES
 from cpp_mujoco.envs.registration import specs
 
-RESULTS = Path(__file__).resolve().parent / "results"
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from report import write_report  # noqa: E402
 
 
 def run(task: str, policy: str, episodes: int, first_seed: int) -> dict:
@@ -48,29 +51,29 @@ def run(task: str, policy: str, episodes: int, first_seed: int) -> dict:
     }
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--first-seed", type=int, default=10_000)
     parser.add_argument("--tasks", nargs="*", default=sorted(specs()))
     parser.add_argument("--policies", nargs="*", default=["oracle", "random"])
-    parser.add_argument("--out", default=str(RESULTS / "policies"))
-    args = parser.parse_args()
+    parser.add_argument("--out", default=None,
+                        help="write OUT.json and OUT.md (the committed ones: benchmarks/results/policies); "
+                             "default: print the table, write nothing")
+    args = parser.parse_args(argv)
     rows = []
     for task in args.tasks:
         for policy in args.policies:
             row = run(task, policy, args.episodes, args.first_seed)
             print(json.dumps(row), flush=True)
             rows.append(row)
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.with_suffix(".json").write_text(json.dumps(rows, indent=2))
-    lines = [f"Command: `python benchmarks/policies.py --episodes {args.episodes}`", "",
+    command = f"python benchmarks/policies.py --episodes {args.episodes}" + (f" --out {args.out}" if args.out else "")
+    lines = [f"Command: `{command}`", "",
              "| task | policy | episodes | success | mean steps to success |", "|---|---|---|---|---|"]
     for r in rows:
         steps = f"{r['mean_steps_to_success']:.1f}" if r["mean_steps_to_success"] is not None else "-"
         lines.append(f"| {r['task']} | {r['policy']} | {r['episodes']} | {100 * r['success_rate']:.0f}% | {steps} |")
-    out.with_suffix(".md").write_text("\n".join(lines) + "\n")
+    write_report(args.out, rows, "\n".join(lines) + "\n", indent=2)
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 """Does a trained world model's intrinsic-reward head pay for what the env does not?
 
-    MUJOCO_GL=egl python benchmarks/reward_head_probe.py --checkpoint runs/learning_zoom_s1/HarvestLog-v0-cpp-0
+    MUJOCO_GL=egl python benchmarks/reward_head_probe.py --checkpoint runs/learning_zoom_s1/HarvestLog-v0-cpp-0 \
+        --out benchmarks/results/reward_head_probe
 
 The gated intrinsic reward (docs/design.md "Affordance score and intrinsic reward") pays s_t only
 when s_t beats the episode's best so far, a fact about the whole episode that the world model's state may not hold. A head that cannot tell
@@ -17,7 +18,8 @@ under the crosshair within reach (one `attack` there succeeds), the actor's prob
 `noop`. A third driver, the privileged oracle, walks up to a target and attacks it, so its episodes
 hold the on-target states the learned policies rarely reach.
 
-Writes ``benchmarks/results/reward_head_probe.{json,md}`` (or ``--out``).
+Prints the tables; ``--out OUT`` writes ``OUT.{json,md}`` (the committed ones:
+``benchmarks/results/reward_head_probe``).
 """
 
 from __future__ import annotations
@@ -45,7 +47,6 @@ from cpp_mujoco.training.episodes import evaluation_step
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from report import command_line, write_report  # noqa: E402
 
-RESULTS = Path(__file__).resolve().parent / "results"
 FIRST_SEED = 30_000                            # apart from training, eval and the other probes' seeds
 ATTACK, NOOP = ACTIONS.index("attack"), ACTIONS.index("noop")
 DRIVERS = {"actor": "actor (mode)", "random": "uniform random actions", "oracle": "oracle"}
@@ -181,7 +182,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--max-steps", type=int, default=1000)
     p.add_argument("--drivers", nargs="+", choices=sorted(DRIVERS), default=["actor", "random"],
                    help="who picks the actions (the agent filters the observations in every case)")
-    p.add_argument("--out", default=str(RESULTS / "reward_head_probe"), help="output path without suffix")
+    p.add_argument("--out", default=None,
+                   help="write OUT.json and OUT.md (the committed ones: benchmarks/results/reward_head_probe); "
+                        "default: print the tables, write nothing")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
     t0 = time.time()
@@ -201,8 +204,7 @@ def main(argv: list[str] | None = None) -> None:
               "intrinsic_reward": cfg.ls_imagine.intrinsic_reward,
               "labels": cfg.ls_imagine.affordance_labels, "max_steps": args.max_steps, "summary": summary,
               "wall_s": time.time() - t0}
-    print(markdown(report))
-    write_report(args.out, report, markdown(report))
+    write_report(args.out, report, markdown(report))   # without --out: printed, not written
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 """How fast does a world model's reward head learn a run's few rewarded steps, per replay sampling?
 
-    MUJOCO_GL=egl python benchmarks/reward_learning.py --checkpoint runs/learning_close/HarvestLog-v0-cpp-0/checkpoints/ckpt-000008000
+    MUJOCO_GL=egl python benchmarks/reward_learning.py --checkpoint runs/learning_close/HarvestLog-v0-cpp-0/checkpoints/ckpt-000008000 \
+        --out benchmarks/results/reward_learning
 
 From one checkpoint (agent and replay), continue the world-model update alone for `--updates`
 updates, once per sampling mode, each from the same weights and optimiser state:
@@ -19,7 +20,8 @@ steps, and on every other step of the same windows and of a fixed uniform sample
 learned the cut predicts ~1 at the rewarded steps and ~0 elsewhere; one that has learned only the
 batch's reward rate predicts the same small number everywhere.
 
-Writes ``benchmarks/results/reward_learning.{json,md}`` (or ``--out``).
+Prints the table; ``--out OUT`` writes ``OUT.{json,md}`` (the committed ones:
+``benchmarks/results/reward_learning``).
 """
 
 from __future__ import annotations
@@ -41,7 +43,6 @@ from cpp_mujoco.training.replay import Replay
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from report import command_line, write_report  # noqa: E402
 
-RESULTS = Path(__file__).resolve().parent / "results"
 MODES = ("uniform", "oversampled", "weighted")
 
 
@@ -144,7 +145,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--head-lr-scale", type=float, default=1.0, help="the heads' learning rate over the world model's")
     p.add_argument("--probe-windows", type=int, default=16, help="uniform windows read besides the rewarded ones")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", default=str(RESULTS / "reward_learning"), help="output path without suffix")
+    p.add_argument("--out", default=None,
+                   help="write OUT.json and OUT.md (the committed ones: benchmarks/results/reward_learning); "
+                        "default: print the table, write nothing")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
     t0 = time.time()
@@ -155,8 +158,7 @@ def main(argv: list[str] | None = None) -> None:
               "step": manifest.get("step"), "fraction": args.fraction, "head_lr_scale": args.head_lr_scale,
               "rewarded_steps": next(iter(runs.values()))[1], "modes": {m: rows for m, (rows, _) in runs.items()},
               "wall_s": time.time() - t0}
-    print(markdown(report))
-    write_report(args.out, report, markdown(report))
+    write_report(args.out, report, markdown(report))   # without --out: printed, not written
 
 
 if __name__ == "__main__":

@@ -1,13 +1,14 @@
 """How much `cpp-mujoco train --view` slows training against plain `train`.
 
-    MUJOCO_GL=egl OMP_NUM_THREADS=1 python benchmarks/train_view_overhead.py --steps 1500 --repeats 3
+    MUJOCO_GL=egl OMP_NUM_THREADS=1 python benchmarks/train_view_overhead.py --steps 1500 --repeats 3 \
+        --out benchmarks/results/train_view_overhead
 
 Each run is a fresh process (the same debug-preset run, eval/checkpoints/videos off, 1 torch
 thread), run in turn plain, view, plain, view, ... so load changes on a shared machine hit both.
 With view, a bare websocket client (its own process) stays connected for the whole run and reads
 everything the page sends, as an open browser tab would. Measured per run: the trainer's own wall time
 (`Trainer.run`, the viewer's start-up excluded: it happens once) and the whole process's.
-Writes benchmarks/results/train_view_overhead.{json,md}.
+Prints the table; --out OUT writes OUT.{json,md} (the committed ones: benchmarks/results/train_view_overhead).
 """
 
 from __future__ import annotations
@@ -23,7 +24,8 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-OUT = REPO / "benchmarks" / "results" / "train_view_overhead"
+sys.path.insert(0, str(REPO / "benchmarks"))
+from report import write_report  # noqa: E402
 
 
 def run_args(steps: int, logdir: str) -> list[str]:
@@ -95,7 +97,9 @@ def main() -> None:
     ap.add_argument("--client", type=int, help=argparse.SUPPRESS)
     ap.add_argument("--logdir", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--view-speed", type=float, default=3.0, help="frames/s the page takes (train --view's default: 3)")
-    ap.add_argument("--out", default=str(OUT))
+    ap.add_argument("--out", default=None,
+                    help="write OUT.json and OUT.md (the committed ones: benchmarks/results/train_view_overhead); "
+                         "default: print the table, write nothing")
     args = ap.parse_args()
     if args.client:
         _client(args.client, 3600.0)
@@ -138,10 +142,8 @@ def main() -> None:
         "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
     }
     command = (f"MUJOCO_GL=egl OMP_NUM_THREADS=1 python benchmarks/train_view_overhead.py --steps {args.steps} "
-               f"--repeats {args.repeats}" + (f" --view-speed {args.view_speed:g}" if args.view_speed != 3.0 else ""))
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.with_suffix(".json").write_text(json.dumps({"command": command, "summary": summary, "runs": rows}, indent=2))
+               f"--repeats {args.repeats}" + (f" --view-speed {args.view_speed:g}" if args.view_speed != 3.0 else "")
+               + (f" --out {args.out}" if args.out else ""))
     lines = [f"# train --view overhead", "", f"`{command}`", "",
              f"Debug preset, {args.steps} env steps, eval/checkpoints/videos off, 1 torch thread, "
              f"{summary['machine']}; runs interleaved plain, view, plain, view, ... With view a websocket client "
@@ -156,8 +158,7 @@ def main() -> None:
     lines += ["", f"**Overhead (median of paired ratios): {summary['overhead_percent']:+.1f}%** "
               f"(plain median {summary['plain_train_seconds_median']:.1f} s, view median "
               f"{summary['view_train_seconds_median']:.1f} s). Date {summary['date']}.", ""]
-    out.with_suffix(".md").write_text("\n".join(lines))
-    print("\n".join(lines))
+    write_report(args.out, {"command": command, "summary": summary, "runs": rows}, "\n".join(lines), indent=2)
 
 
 if __name__ == "__main__":
