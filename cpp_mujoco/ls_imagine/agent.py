@@ -36,6 +36,7 @@ from cpp_mujoco.agent.rssm import Latent
 from cpp_mujoco.agent.world_model import WorldModel
 
 from .long_term import (
+    REWARD_FIELDS,
     LongTermWorldModel,
     LSImagineConfig,
     with_affordance,
@@ -92,7 +93,8 @@ class DreamerV3Agent(Agent):
         if saved is not None:
             if saved["agent"] != self.agent_name:
                 raise ValueError(f"checkpoint is a {saved['agent']!r} agent, not {self.agent_name!r}")
-            diff = sorted(k for k, v in to_dict(self.variant.ls).items() if saved["ls"].get(k) != v)
+            diff = sorted(k for k, v in to_dict(self.variant.ls).items()
+                          if k not in REWARD_FIELDS and saved["ls"].get(k) != v)
             if diff:
                 raise ValueError(f"checkpoint LS-Imagine config differs in {diff}")
         super().load_state_dict(state, warm_start)

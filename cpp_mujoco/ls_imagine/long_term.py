@@ -65,6 +65,12 @@ ZOOM_PREFIX = "zoom_"
 LABEL_MASKS = {"jump": "jump_mask", "delta": "long_mask", "long_return": "long_mask"}
 
 
+# LSImagineConfig fields that set how the affordance observer scores frames and rewards them, not
+# the networks: a checkpoint loads under other values (a warm start relabels the replay it carries,
+# `ls_imagine.observer.AffordanceObserver.relabel`); a resume still compares them (config_diff).
+REWARD_FIELDS = ("affordance_labels", "intrinsic_reward", "intrinsic_scale", "intrinsic_sigma")
+
+
 @dataclass(frozen=True)
 class LSImagineConfig:
     """LS-Imagine's knobs (docs/design.md "LS-Imagine layer"). The network sizes come from the core `AgentConfig`."""

@@ -28,7 +28,7 @@ def test_fork_cuts_the_run_at_the_checkpoint_and_resumes_there(tiny_run, tmp_pat
     assert main(["fork", str(source), str(dest), "--checkpoint", str(first)]) == 0
     assert f"cut at {first.name}" in capsys.readouterr().out
 
-    assert json.loads((dest / "config.json").read_text())["logdir"] == str(dest)
+    assert json.loads((dest / "config.json").read_text())["run"]["logdir"] == str(dest)
     kept = rows(dest / "metrics.jsonl")
     assert kept == [r for r in source_rows if r["step"] <= step] and len(kept) < len(source_rows)
     forked = ckpt.latest(dest / "checkpoints")

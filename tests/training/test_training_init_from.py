@@ -56,7 +56,7 @@ def test_init_replay_also_starts_with_the_source_replay(tiny_run, tmp_path):
     finally:
         t.close()
     # Without init_from there is nothing to carry; a checkpoint without a replay is refused.
-    with pytest.raises(ValueError, match="set init_from too"):
+    with pytest.raises(ValueError, match="set run.init_from too"):
         trainer(tmp_path / "a", "--set", "run.init_replay=true")
     bare = ckpt.save(tmp_path / "bare", 240, state, None, manifest["config"])
     with pytest.raises(IncompatibleConfig, match="holds no replay; nothing was loaded"):
