@@ -1,15 +1,17 @@
 """Per-step cost of the affordance pipeline in the env loop, on this CPU.
 
-    python benchmarks/affordance_cost.py
+    python benchmarks/affordance_cost.py --out benchmarks/results/affordance_cost
 
 U-Net forward (shipped weights, torch.inference_mode) per frame at batch 1 and batch 8, with 1 and
 2 torch threads (HarvestLog frames: unet.pt), and at 1 thread for the MineIronOre specialist
 (weights/mine_iron_ore.pt, same architecture: the same cost is expected); the numpy score / concentration / zoom per frame; and a bare env step of
-HarvestLog-v0 for scale. Median of repeated timings. Writes benchmarks/results/affordance_cost.{json,md}.
+HarvestLog-v0 for scale. Median of repeated timings. Prints the table; ``--out OUT`` writes OUT.json
+and OUT.md (the committed ones: benchmarks/results/affordance_cost).
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import platform
@@ -32,7 +34,6 @@ from cpp_mujoco.affordance.score import (  # noqa: E402
 )
 from cpp_mujoco.affordance.unet import n_params  # noqa: E402
 
-RESULTS = ROOT / "benchmarks" / "results"
 COMMAND = "python benchmarks/affordance_cost.py"
 
 
@@ -48,7 +49,13 @@ def timeit(fn, reps: int, rounds: int = 7) -> float:
     return float(np.median(out))
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default=None,
+                        help="write OUT.json and OUT.md (the committed ones: benchmarks/results/affordance_cost); "
+                             "default: print the table, write nothing")
+    args = parser.parse_args(argv)
+    command = COMMAND + (f" --out {args.out}" if args.out else "")
     import gymnasium as gym
 
     import cpp_mujoco  # noqa: F401
@@ -62,7 +69,7 @@ def main() -> None:
         obs, *_ = env.step(int(rng.integers(12)))
         frames.append(obs["rgb"])
     frames = np.stack(frames)
-    res = {"command": COMMAND, "cpu": platform.processor() or platform.machine(),
+    res = {"command": command, "cpu": platform.processor() or platform.machine(),
            "cpu_count": os.cpu_count(), "torch": torch.__version__,
            "load_avg_1min": os.getloadavg()[0], "params": n_params(pred.model),
            "weights_kib": round((ROOT / "cpp_mujoco/affordance/weights/unet.pt").stat().st_size / 1024, 1),
@@ -84,9 +91,7 @@ def main() -> None:
     res["env_step_ms"] = round(timeit(lambda: env.step(int(rng.integers(12))), 100) * 1e3, 3)
     res["unet_batch1_vs_env_step"] = round(res["unet_ms_per_frame_batch1_threads1"] / res["env_step_ms"], 3)
     env.close()
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / "affordance_cost.json").write_text(json.dumps(res, indent=2) + "\n")
-    lines = [f"`{COMMAND}`", "",
+    lines = [f"`{command}`", "",
              f"CPU: {res['cpu']}, {res['cpu_count']} cores (shared; 1-min load average at the start "
              f"{res['load_avg_1min']:.1f}), torch {res['torch']}. U-Net: {res['params']} parameters, "
              f"{res['weights_kib']} KiB checkpoint (MineIronOre specialist: {res['mine_params']} parameters, "
@@ -103,8 +108,14 @@ def main() -> None:
               f"U-Net batch 1 (1 thread) costs {res['unet_batch1_vs_env_step']:.2f}x an env step. "
               "With other processes on the cores, 2 threads can be slower than 1 (OpenMP spin-waits): "
               "set `torch.set_num_threads(1)` in env workers.", ""]
-    (RESULTS / "affordance_cost.md").write_text("\n".join(lines))
     print("\n".join(lines))
+    if args.out is None:   # the committed results change only when asked
+        print("(nothing written: --out writes the files)", file=sys.stderr)
+        return
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.with_suffix(".json").write_text(json.dumps(res, indent=2) + "\n")
+    out.with_suffix(".md").write_text("\n".join(lines))
 
 
 if __name__ == "__main__":

@@ -1,11 +1,13 @@
 """Affordance U-Net quality per task on held-out seeds (docs/design.md "Affordance map").
 
-    python benchmarks/affordance_quality.py [--data /tmp/affordance_data/heldout_*.npz] [--weights PATH]
+    python benchmarks/affordance_quality.py [--data /tmp/affordance_data/heldout_*.npz] [--weights PATH] \\
+        --out benchmarks/results
 
 Held-out frames come from env seeds 100000.. and 200000.. (training used seeds 0.., 2000.., 3000..,
 4000.., and for the MineIronOre specialist also 6000.. and 7000..); when
 ``--data`` files are missing they are collected first with the same settings as the committed run.
-Writes benchmarks/results/affordance_quality.{json,md} and affordance_grid.png.
+Prints the table; ``--out DIR`` writes DIR/affordance_quality.{json,md} and DIR/affordance_grid.png
+(the committed ones: benchmarks/results).
 """
 
 from __future__ import annotations
@@ -24,7 +26,6 @@ from cpp_mujoco.affordance import TASKS, dataset  # noqa: E402
 from cpp_mujoco.affordance.metrics import evaluate, predict_all  # noqa: E402
 from cpp_mujoco.affordance.predictor import AffordancePredictor  # noqa: E402
 
-RESULTS = ROOT / "benchmarks" / "results"
 COMMAND = "python benchmarks/affordance_quality.py"
 HELDOUT = dict(episodes=12, seed=1, seed_base=100000, stride=6, visible_stride=3, max_frames=1000)
 # MineIronOre's mixed rollouts see ore in ~10% of frames (95 frames with target pixels above), so a
@@ -96,7 +97,11 @@ def main() -> None:
     ap.add_argument("--data", default="/tmp/affordance_data/heldout", help="path prefix of PREFIX_<task>.npz")
     ap.add_argument("--weights", default=None)
     ap.add_argument("--threshold", type=float, default=0.1)
+    ap.add_argument("--out", type=Path, default=None,
+                    help="write OUT/affordance_quality.json, OUT/affordance_quality.md and OUT/affordance_grid.png "
+                         "(the committed ones: benchmarks/results); default: print the table, write nothing")
     args = ap.parse_args()
+    command = COMMAND + (f" --out {args.out}" if args.out else "")
     import torch
 
     torch.set_num_threads(1)
@@ -105,15 +110,13 @@ def main() -> None:
     maps = predict_all(pred, data["frames"], data["task"].astype(np.int64))
     res = evaluate(pred, data, threshold=args.threshold, maps=maps)
     mine = evaluate(pred, mine_extra_data(args.data), threshold=args.threshold)["MineIronOre-v0"]
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    out = {"command": COMMAND, "threshold": args.threshold, "heldout": HELDOUT,
+    out = {"command": command, "threshold": args.threshold, "heldout": HELDOUT,
            "weights": args.weights or "package: cpp_mujoco/affordance/weights/unet.pt",
            "train": pred.checkpoint.get("train", {}),
            # per-task specialists (MineIronOre: weights/mine_iron_ore.pt) with their training records
            "task_weights": pred.task_checkpoints, "tasks": res,
            "mine_oracle_heldout": {"collect": MINE_EXTRA, **mine}}
-    (RESULTS / "affordance_quality.json").write_text(json.dumps(out, indent=2) + "\n")
-    lines = [f"`{COMMAND}`", "",
+    lines = [f"`{command}`", "",
              f"Held-out env seeds {HELDOUT['seed_base']}.. ({HELDOUT['episodes']} episodes per task, "
              "random and oracle rollouts), disjoint from the training seeds. Target pixel: label > "
              f"{args.threshold}. `peak hit`: over frames with a visible target and at least one target "
@@ -133,7 +136,6 @@ def main() -> None:
     tot = sum(r["with_target_pixels"] for r in res.values())
     hit = sum(r["peak_hit"] * r["with_target_pixels"] for r in res.values()) / tot
     out["all_tasks_peak_hit"] = hit
-    (RESULTS / "affordance_quality.json").write_text(json.dumps(out, indent=2) + "\n")
     r = mine
     lines += [f"| MineIronOre-v0, oracle-only set (seeds {MINE_EXTRA['seed_base']}.., "
               f"{MINE_EXTRA['episodes']} episodes) | {r['frames']} | {r['with_target_pixels']} | {r['mse']:.5f} | "
@@ -145,9 +147,14 @@ def main() -> None:
               "is a second held-out set for MineIronOre only (oracle rollouts, so that ore is in view "
               "often enough for a usable sample)."]
     lines += ["", "![grid](affordance_grid.png)", ""]
-    (RESULTS / "affordance_quality.md").write_text("\n".join(lines))
-    grid(data, maps, RESULTS / "affordance_grid.png", threshold=args.threshold)
     print("\n".join(lines))
+    if args.out is None:   # the committed results change only when asked
+        print("(nothing written: --out writes the files)", file=sys.stderr)
+        return
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "affordance_quality.json").write_text(json.dumps(out, indent=2) + "\n")
+    (args.out / "affordance_quality.md").write_text("\n".join(lines))
+    grid(data, maps, args.out / "affordance_grid.png", threshold=args.threshold)
 
 
 if __name__ == "__main__":

@@ -1,13 +1,14 @@
 """Jump statistics of LS-Imagine's affordance pipeline on oracle and random rollouts (docs/design.md "Jump labels").
 
-    python benchmarks/jump_stats.py --episodes 10 --max-steps 300
+    python benchmarks/jump_stats.py --episodes 10 --max-steps 300 --out benchmarks/results
 
 For every task and policy (scripted oracle, uniform random) plays seeded episodes through one
 `AffordancePipeline` with the shipped U-Net (num_envs=1, statistics carried across episodes as in
 training) and records: the fraction of steps flagged as jumps (and zooms), how many jump labels
 resolved (by the score rising above the zoomed score, or at the 64-step cap) or stayed unresolved
-at the episode end, and the Δ distribution of the resolved ones. Writes
-``benchmarks/results/jump_stats.json``, ``jump_stats.md`` and ``jump_stats.png`` (Δ histograms).
+at the episode end, and the Δ distribution of the resolved ones. Prints the tables; ``--out DIR``
+writes ``DIR/jump_stats.json``, ``jump_stats.md`` and ``jump_stats.png`` (Δ histograms; the
+committed ones: ``benchmarks/results``).
 
 Why a step is or is not a jump (docs/ls_imagine.md, "Jump labels per task"): on zoom steps, the
 zoom gain s' - s against the is_zoomed threshold 2 std(s) (the labeler's lifetime std of the real
@@ -39,7 +40,6 @@ from cpp_mujoco.affordance.score import peak_near_centre, zoom_window
 from cpp_mujoco.envs.oracles import POLICIES
 from cpp_mujoco.ls_imagine.pipeline import AffordancePipeline
 
-RESULTS = Path(__file__).resolve().parent / "results"
 QUANTILES = (0.1, 0.25, 0.5, 0.75, 0.9)
 
 
@@ -151,6 +151,9 @@ def main(argv=None) -> None:
     p.add_argument("--fill", type=float, default=None, help="zoom window fill (default: score.zoom_window's)")
     p.add_argument("--delta-cap", type=int, default=64, help="Δ cap (JumpLabeler.max_steps)")
     p.add_argument("--tag", default="", help="write jump_stats_TAG.* instead of jump_stats.*")
+    p.add_argument("--out", type=Path, default=None,
+                   help="write OUT/jump_stats.json, OUT/jump_stats.md and OUT/jump_stats.png (jump_stats_TAG.* "
+                        "with --tag; the committed ones: benchmarks/results); default: print the tables, write nothing")
     args = p.parse_args(argv)
     stem = f"jump_stats_{args.tag}" if args.tag else "jump_stats"
     fill = args.fill if args.fill is not None else inspect.signature(zoom_window).parameters["fill"].default
@@ -168,12 +171,9 @@ def main(argv=None) -> None:
                   f"resolved {row['resolved']} (capped {row['capped']}), unresolved {row['unresolved']}, "
                   f"{row['seconds']:.0f} s", flush=True)
     command = "python benchmarks/jump_stats.py " + " ".join(sys.argv[1:] if argv is None else argv)
-    RESULTS.mkdir(exist_ok=True)
     meta = {"command": command, "max_steps": args.max_steps, "predictor": "shipped U-Net",
             "zoom_fill": fill, "delta_cap": args.delta_cap,
             "cpu": f"{platform.machine()}, {__import__('os').cpu_count()} cores", "seconds": time.perf_counter() - t0}
-    (RESULTS / f"{stem}.json").write_text(json.dumps({"meta": meta, "rows": rows}, indent=1))
-    plot(rows, RESULTS / f"{stem}.png", args.delta_cap)
     lines = [f"Command: `{command.strip()}`", "",
              f"Affordance pipeline with the shipped U-Net, one pipeline per (task, policy) with statistics "
              f"carried across its episodes (as in training); seeds {args.seed}-{args.seed + args.episodes - 1}; "
@@ -214,8 +214,14 @@ def main(argv=None) -> None:
               "Most random-policy labels hit the Δ cap (the score never rises above the zoomed score). "
               "Why HarvestWater gets (almost) no jump labels, with these numbers: docs/ls_imagine.md, "
               "\"Jump labels per task\"."]
-    (RESULTS / f"{stem}.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
+    if args.out is None:   # the committed results change only when asked
+        print("(nothing written: --out writes the files)", file=sys.stderr)
+        return
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / f"{stem}.json").write_text(json.dumps({"meta": meta, "rows": rows}, indent=1))
+    plot(rows, args.out / f"{stem}.png", args.delta_cap)
+    (args.out / f"{stem}.md").write_text("\n".join(lines) + "\n")
 
 
 if __name__ == "__main__":

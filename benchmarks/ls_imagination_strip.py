@@ -6,14 +6,16 @@ centre crop upsampled) and labels jumps with `cpp_mujoco.ls_imagine.jump_labels.
 (fallback: zoomed score beats the score by 0.1 with a centred peak; Δ = steps until the real score
 beats the zoomed one). Trains the ls_imagine agent (debug preset, raised learning rates) for a few
 minutes, then imagines open-loop (actor mode, learned jump rule) from posterior states of the
-episode with the most jump labels (starting at labelled jump steps first) and writes
-benchmarks/results/ls_imagination_strip.png:
+episode with the most jump labels (starting at labelled jump steps first) and draws a PNG strip
+(``--out PATH`` writes it; the committed one: benchmarks/results/ls_imagination_strip.png; without
+``--out`` the script prints what it measured and writes nothing):
 
   per sequence: row 1 real frames o_t..., row 2 decoded imagined frames (rgb | affordance channel),
   red border + "J" = a jump step (the frame after the long-term transition and one ordinary step),
   row 3 the decoded landing state s'_t of each jump (grey where no jump).
 
-    python benchmarks/ls_imagination_strip.py [--updates 150] [--episodes 8] [--threshold 0.5]
+    python benchmarks/ls_imagination_strip.py [--updates 150] [--episodes 8] [--threshold 0.5] \\
+        --out benchmarks/results/ls_imagination_strip.png
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -35,7 +38,7 @@ from cpp_mujoco.ls_imagine.agent import VariantConfig, make_agent
 from cpp_mujoco.ls_imagine.long_term import LSImagineConfig, affordance_channel
 
 SIZE = 32
-OUT = Path(__file__).parent / "results"
+COMMITTED = "benchmarks/results/ls_imagination_strip.png"
 
 try:  # the real zoom window (another module of the project) if present
     from cpp_mujoco.affordance.score import (
@@ -167,6 +170,9 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=360.0, help="stop training after this long")
     ap.add_argument("--threshold", type=float, default=0.5, help="jump threshold used for the strip")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", type=Path, default=None,
+                    help=f"write the strip to the PNG file OUT (the committed one: {COMMITTED}); "
+                         "default: print the summary, write nothing")
     args = ap.parse_args()
     torch.set_num_threads(2)
 
@@ -253,8 +259,9 @@ def main() -> None:
             elif k < horizon:
                 draw.rectangle([x + cell + pad // 2, y0 + 2 * (cell + pad), x + 2 * cell, y0 + 3 * cell + 2 * pad],
                                fill=(230, 230, 230))
-    OUT.mkdir(parents=True, exist_ok=True)
-    canvas.save(OUT / "ls_imagination_strip.png")
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        canvas.save(args.out)
     summary = {"updates": done_updates, "collect_s": round(collect_s, 1), "train_s": round(train_s, 1),
                "train_windows": int(len(data["rgb"])), "jump_label_rate": float(data["jump"].mean()),
                "long_mask_rate": float(data["long_mask"].mean()), "imagined_jump_rate": float(is_jump.mean()),
@@ -262,6 +269,8 @@ def main() -> None:
                "have_score_module": HAVE_SCORE, "have_jump_labeler": JumpLabeler is not None,
                "final": {k: round(v, 4) for k, v in metrics.items() if k.startswith(("loss/", "imagine/", "long/"))}}
     print(json.dumps(summary, indent=1))
+    if args.out is None:   # the committed strip changes only when asked
+        print(f"(nothing written: --out PATH writes the strip, the committed one is {COMMITTED})", file=sys.stderr)
 
 
 if __name__ == "__main__":

@@ -1,7 +1,7 @@
 """Where a training run's time goes, and its throughput: py-spy over `cpp-mujoco train`.
 
-    MUJOCO_GL=egl python benchmarks/training_profile.py --label after           # profile one run
-    python benchmarks/training_profile.py --compare before after                # before/after table
+    MUJOCO_GL=egl python benchmarks/training_profile.py --label after --out benchmarks/results/training_profile
+    python benchmarks/training_profile.py --compare before after --out benchmarks/results/training_profile
 
 One profiled run = a fresh `cpp-mujoco train` process (default: agent cpp, preset cpu, HarvestLog,
 2000 env steps after a 500-step random prefill, no periodic eval/video, a 2-episode final eval)
@@ -19,8 +19,10 @@ updates/s between the first row after the prefill and the last training row, so 
 and the final evaluation are excluded. py-spy samples without pausing the process (--nonblocking),
 so its overhead is one extra process on a core; compare labels measured the same way.
 
-Writes benchmarks/results/training_profile/<label>.{json,md} (+ the raw stacks, gzipped) and, with
---compare, training_profile.md side by side.
+Prints the table; ``--out DIR`` writes DIR/<label>.{json,md} (+ the raw stacks, gzipped) and, with
+--compare (which reads DIR/<label>.json), DIR/../training_profile.md side by side (the committed
+ones: DIR = benchmarks/results/training_profile). Without --out, --compare reads the committed
+labels and writes nothing.
 """
 
 from __future__ import annotations
@@ -38,7 +40,7 @@ from collections import Counter
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-OUT = REPO / "benchmarks" / "results" / "training_profile"
+COMMITTED = REPO / "benchmarks" / "results" / "training_profile"   # --compare reads it without --out
 
 # (category, substrings of a frame "function (file:line)"); first matching rule wins.
 RULES: list[tuple[str, tuple[str, ...]]] = [
@@ -115,7 +117,8 @@ def git_commit() -> str:
 
 def profile(args: argparse.Namespace) -> dict:
     py_spy = shutil.which("py-spy") or str(Path(sys.executable).with_name("py-spy"))
-    OUT.mkdir(parents=True, exist_ok=True)
+    if args.out is not None:
+        args.out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
         raw = Path(tmp) / "stacks.txt"
         cmd = [py_spy, "record", "--format", "raw", "--rate", str(args.rate), "--nonblocking", "-o", str(raw),
@@ -127,10 +130,12 @@ def profile(args: argparse.Namespace) -> dict:
                   "train_args": train_args(args, "<tmp>"), "rate_hz": args.rate, "machine": platform.processor()
                   or platform.machine(), "cpus": os.cpu_count(), **summarize_stacks(parse_raw(text)),
                   "throughput": throughput(Path(tmp) / "run" / "metrics.jsonl", args.prefill)}
-    with gzip.open(OUT / f"{args.label}.stacks.txt.gz", "wt") as f:
+    if args.out is None:   # the committed results change only when asked
+        return result
+    with gzip.open(args.out / f"{args.label}.stacks.txt.gz", "wt") as f:
         f.write(text)
-    (OUT / f"{args.label}.json").write_text(json.dumps(result, indent=2))
-    (OUT / f"{args.label}.md").write_text(markdown([result]))
+    (args.out / f"{args.label}.json").write_text(json.dumps(result, indent=2))
+    (args.out / f"{args.label}.md").write_text(markdown([result]))
     return result
 
 
@@ -164,14 +169,22 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--eval-episodes", type=int, default=2)
     p.add_argument("--threads", type=int, default=0)
     p.add_argument("--rate", type=int, default=25, help="py-spy samples per second")
+    p.add_argument("--out", type=Path, default=None,
+                   help="write OUT/<label>.{json,md,stacks.txt.gz}, or with --compare read OUT/<label>.json and "
+                        "write OUT/../training_profile.md (the committed ones: benchmarks/results/training_profile); "
+                        "default: print the table, write nothing")
     p.add_argument("extra", nargs="*", help="more train arguments, after --")
     args = p.parse_args(argv)
     if args.compare:
-        results = [json.loads((OUT / f"{label}.json").read_text()) for label in args.compare]
-        (OUT.parent / "training_profile.md").write_text(markdown(results))
+        src = args.out if args.out is not None else COMMITTED
+        results = [json.loads((src / f"{label}.json").read_text()) for label in args.compare]
+        if args.out is not None:
+            (args.out.parent / "training_profile.md").write_text(markdown(results))
         print(markdown(results))
-        return
-    print(markdown([profile(args)]))
+    else:
+        print(markdown([profile(args)]))
+    if args.out is None:
+        print("(nothing written: --out writes the files)", file=sys.stderr)
 
 
 if __name__ == "__main__":
