@@ -1,8 +1,8 @@
 """CPP cognition diagnostics on oracle rollouts.
 
-    MUJOCO_GL=egl python benchmarks/cpp_diagnostics.py --episodes 6 --max-steps 300 \
+    MUJOCO_GL=egl python benchmarks/cpp_diagnostics.py --episodes 6 --max-steps 300 \\
         --out benchmarks/results/cpp_diagnostics
-    MUJOCO_GL=egl python benchmarks/cpp_diagnostics.py --checkpoint RUN_DIR --episodes 6 --max-steps 300 \
+    MUJOCO_GL=egl python benchmarks/cpp_diagnostics.py --checkpoint RUN_DIR --episodes 6 --max-steps 300 \\
         --out benchmarks/results/cpp_diagnostics
 
 Without ``--checkpoint``: for HarvestLog-v0 and ShearSheep-v0, seeded episodes of the scripted oracle

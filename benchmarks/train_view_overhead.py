@@ -1,6 +1,6 @@
 """How much `cpp-mujoco train --view` slows training against plain `train`.
 
-    MUJOCO_GL=egl OMP_NUM_THREADS=1 python benchmarks/train_view_overhead.py --steps 1500 --repeats 3 \
+    MUJOCO_GL=egl OMP_NUM_THREADS=1 python benchmarks/train_view_overhead.py --steps 1500 --repeats 3 \\
         --out benchmarks/results/train_view_overhead
 
 Each run is a fresh process (the same debug-preset run, eval/checkpoints/videos off, 1 torch
