@@ -5,6 +5,7 @@ import os
 import subprocess
 import sys
 
+import pytest
 from training_helpers import REPO, TINY, cli
 
 from cpp_mujoco.training.envs import EVAL_SEED_BASE
@@ -21,7 +22,9 @@ def sweep(tmp_path, *extra: str) -> subprocess.CompletedProcess:
     return subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True, timeout=600)
 
 
+@pytest.mark.slow     # 90 s on 2 cores, most of it Ray starting twice; needs the bench extra
 def test_two_jobs_on_local_ray_are_run_and_collected(tmp_path):
+    pytest.importorskip("ray", reason='the learning sweep runs on Ray: pip install -e ".[dev,bench]"')
     result = sweep(tmp_path)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     assert "[2/2]" in result.stdout
