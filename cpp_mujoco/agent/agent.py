@@ -20,6 +20,7 @@ Training batches (`train`): numpy arrays or tensors of shape (B, T, ...):
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import warnings
 from pathlib import Path
 from typing import Any, Literal, NamedTuple
@@ -73,6 +74,15 @@ def cpu_has_native_bfloat16(cpuinfo: Path = Path("/proc/cpuinfo")) -> bool | Non
     return any(f in flags for f in NATIVE_BF16_FLAGS)
 
 
+def resolve_precision(precision: str, device: torch.device) -> str:
+    """The compute dtype that "auto" means on `device`: bfloat16 on CUDA and on a CPU that lists a
+    native bfloat16 flag, float32 elsewhere (emulated bfloat16 is 2.4x slower than float32)."""
+    if precision != "auto":
+        return precision
+    native = device.type == "cuda" or (device.type == "cpu" and cpu_has_native_bfloat16() is True)
+    return "bfloat16" if native else "float32"
+
+
 def build_networks(obs_space: gym.spaces.Dict, act_space: gym.spaces.Discrete, config: AgentConfig
                    ) -> tuple[WorldModel, ActorCritic]:
     assert isinstance(act_space, gym.spaces.Discrete), "the DreamerV3 core supports Discrete actions"
@@ -88,11 +98,12 @@ class Agent:
     the same way produce identical numbers on CPU."""
 
     def __init__(self, obs_space: gym.spaces.Dict, act_space: gym.spaces.Discrete, config: AgentConfig):
-        if config.precision not in PRECISIONS:
-            raise ValueError(f"unknown precision {config.precision!r}; expected one of {PRECISIONS}")
+        if config.precision not in ("auto", *PRECISIONS):
+            raise ValueError(f"unknown precision {config.precision!r}; expected auto or one of {PRECISIONS}")
         torch.manual_seed(config.seed)
-        self.config = config
         self.device = resolve_device(config.device)
+        config = dataclasses.replace(config, precision=resolve_precision(config.precision, self.device))
+        self.config = config
         if config.precision == "bfloat16" and self.device.type == "cpu" and cpu_has_native_bfloat16() is False:
             warnings.warn(f"precision='bfloat16' on a CPU without native bfloat16 (none of {NATIVE_BF16_FLAGS} "
                           "in /proc/cpuinfo): autocast is emulated and slower than float32 here", stacklevel=2)

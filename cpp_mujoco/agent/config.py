@@ -18,8 +18,8 @@ from typing import Literal
 from cpp_mujoco.core.config import flatten, from_dict, to_dict
 
 HeadDist = Literal["twohot", "bernoulli", "symlog_mse", "mse"]
-Precision = Literal["float32", "bfloat16"]
-PRECISIONS: tuple[str, ...] = typing.get_args(Precision)
+Precision = Literal["auto", "float32", "bfloat16"]
+PRECISIONS: tuple[str, ...] = ("float32", "bfloat16")   # what "auto" resolves to
 # AgentConfig fields that may differ between a checkpoint and the run that loads or resumes it:
 # how the numbers are computed, not what is learned.
 RUNTIME_FIELDS = ("device", "compile", "precision")
@@ -148,8 +148,9 @@ class AgentConfig:
     compile: bool = False  # torch.compile the networks (keeps state_dict keys unchanged)
     # Compute dtype of matmuls and convs: "bfloat16" autocasts them (DreamerV3's compute dtype;
     # on CPUs with AMX/AVX-512 BF16 several times faster). Parameters, optimiser state, the
-    # recurrent state and every distribution stay float32.
-    precision: Precision = "float32"
+    # recurrent state and every distribution stay float32. "auto": bfloat16 on CUDA and on a CPU
+    # with native bfloat16, float32 where it would be emulated (agent.resolve_precision).
+    precision: Precision = "auto"
     world_model: WorldModelConfig = WorldModelConfig()
     behavior: BehaviorConfig = BehaviorConfig()
     wm_opt: OptimConfig = OptimConfig(lr=1e-4, eps=1e-8, clip=1000.0)
@@ -173,10 +174,10 @@ def default_heads(mlp: MLPConfig) -> tuple[HeadConfig, ...]:
 
 
 def _make(name: str, depth: int, deter: int, hidden: int, stoch: int, classes: int, mlp: MLPConfig,
-          batch_size: int, batch_length: int) -> AgentConfig:
+          batch_size: int, batch_length: int, precision: Precision = "auto") -> AgentConfig:
     conv = ConvConfig(depth=depth)
     return AgentConfig(
-        preset=name,
+        preset=name, precision=precision,
         world_model=WorldModelConfig(
             encoder_cnn=conv, encoder_mlp=mlp, decoder_cnn=conv, decoder_mlp=mlp,
             rssm=RSSMConfig(deter=deter, hidden=hidden, stoch=stoch, classes=classes),
@@ -193,7 +194,8 @@ PRESETS = ("debug", "cpu", "paper")
 def preset(name: str) -> AgentConfig:
     """Return the named preset (one of PRESETS)."""
     if name == "debug":
-        return _make("debug", depth=8, deter=64, hidden=64, stoch=8, classes=8, mlp=MLPConfig(1, 64),
+        # float32 everywhere: tiny matmuls gain nothing from bfloat16, and tests compare numbers.
+        return _make("debug", precision="float32", depth=8, deter=64, hidden=64, stoch=8, classes=8, mlp=MLPConfig(1, 64),
                      batch_size=4, batch_length=16)
     if name == "cpu":
         # Sized by benchmarks/training_profile.py: with deter 512 / 32x16 latents, imagination and

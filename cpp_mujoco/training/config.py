@@ -31,8 +31,10 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
+import torch
 import yaml
 
+from cpp_mujoco.agent.agent import resolve_precision
 from cpp_mujoco.agent.config import PRESETS, AgentConfig, preset
 from cpp_mujoco.agent.config import RUNTIME_FIELDS as AGENT_RUNTIME_FIELDS
 from cpp_mujoco.core.config import flatten, from_dict, set_path, to_dict
@@ -144,8 +146,6 @@ def load_recipe(name: str) -> dict[str, Any]:
 def detect_device(device: str) -> str:
     if device != "auto":
         return device
-    import torch
-
     return "cuda" if torch.cuda.is_available() else "cpu"
 
 
@@ -231,6 +231,7 @@ def resolve(overrides: Mapping[str, Any] | None = None, recipes: Iterable[str] =
     if size not in PRESETS:
         raise ValueError(f"unknown agent.preset {size!r}; valid: {', '.join(PRESETS)}")
     agent = dataclasses.replace(_apply(preset(size), "agent", settings), seed=run.seed, device=device)
+    agent = dataclasses.replace(agent, precision=resolve_precision(agent.precision, torch.device(device)))
 
     ls = None
     if _uses_ls_imagine(run, env, settings):

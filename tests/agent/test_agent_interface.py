@@ -296,3 +296,20 @@ def test_bfloat16_on_a_cpu_without_native_units_warns(tmp_path, monkeypatch):
         warnings.simplefilter("error")
         Agent(obs_space, act_space, config)
         Agent(obs_space, act_space, preset("debug"))  # float32 never warns
+
+
+@pytest.mark.parametrize("native, device, expected", [(True, "cpu", "bfloat16"), (False, "cpu", "float32"),
+                                                      (None, "cpu", "float32"), (False, "cuda", "bfloat16")])
+def test_auto_precision_is_bfloat16_only_where_it_is_native(monkeypatch, native, device, expected):
+    from cpp_mujoco.agent import agent as agent_module
+
+    monkeypatch.setattr(agent_module, "cpu_has_native_bfloat16", lambda: native)
+    assert agent_module.resolve_precision("auto", torch.device(device)) == expected
+    assert agent_module.resolve_precision("float32", torch.device(device)) == "float32"   # an explicit choice stays
+    if device == "cpu":
+        obs_space, act_space = spaces()
+        auto = dataclasses.replace(preset("debug"), precision="auto")
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")   # auto never picks the emulated (warned) dtype
+            assert Agent(obs_space, act_space, auto).config.precision == expected
+    assert preset("cpu").precision == preset("paper").precision == "auto" and preset("debug").precision == "float32"

@@ -46,7 +46,7 @@ def test_defaults_with_no_flags(capsys):
     (["--set", "run.stepz=3"], ["run.stepz", "valid at this level", "steps"]),
     (["--set", "agent.world_model.rssm.detr=3"], ["agent.world_model.rssm.detr", "deter"]),
     (["--set", "run.steps=abc"], ["run.steps: expected an integer"]),
-    (["--set", "agent.precision=float16"], ["agent.precision: expected one of float32, bfloat16", "'float16'"]),
+    (["--set", "agent.precision=float16"], ["agent.precision: expected one of auto, float32, bfloat16", "'float16'"]),
     (["--set", "agent.preset=huge"], ["unknown agent.preset 'huge'", "debug, cpu, paper"]),
     (["--set", "ls_imagine.affordance_labels=blurry"], ["unknown affordance label style 'blurry'", "reach", "zoom"]),
     (["--task", "ShearSheep-v0", "--set", "ls_imagine.affordance_labels=zoom"],
@@ -296,3 +296,18 @@ def test_view_refuses_an_unknown_task_before_serving(capsys):
     rc, out, err = run_cli(capsys, "view", "--task", "Nope-v0")
     assert rc == 2 and "valid tasks: cpp_mujoco/HarvestLog-v0" in err
     assert "http://" not in out + err                       # no server banner came first
+
+
+def test_the_saved_config_holds_the_precision_auto_chose(monkeypatch):
+    from cpp_mujoco.agent import agent as agent_module
+
+    monkeypatch.setattr(agent_module, "cpu_has_native_bfloat16", lambda: True)
+    assert resolve({"run.device": "cpu"}).agent.precision == "bfloat16"
+    assert resolve({"run.device": "cpu"}, ["debug"]).agent.precision == "float32"    # the debug sizes pin it
+    monkeypatch.setattr(agent_module, "cpu_has_native_bfloat16", lambda: False)
+    saved = resolve({"run.device": "cpu"})
+    assert saved.agent.precision == "float32"
+    # A resume on a machine that chooses otherwise is not refused: precision is a runtime field.
+    other = saved.to_dict()
+    other["agent"]["precision"] = "bfloat16"
+    assert config_diff(saved.to_dict(), other) == []
