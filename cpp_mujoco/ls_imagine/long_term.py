@@ -94,7 +94,7 @@ class LSImagineConfig:
     # Mixed imagination: jump where P_jump * (1 - P_end) > jump_threshold.
     jump_threshold: float = 0.5
     # Predicted Δ is clamped to [1, delta_max] in imagination; a jump label whose target is not
-    # reached within delta_max steps expires and is masked (training/jump_labels.py).
+    # reached within delta_max steps expires and is masked (ls_imagine/jump_labels.py).
     delta_max: float = 64.0
     # A zoom becomes a jump label only if the zoomed score beats the frame's by zoomed_std running
     # standard deviations of the score (LS-Imagine's gate; CPP's Eq. 12 decision passes it too).
