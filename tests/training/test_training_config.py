@@ -311,3 +311,16 @@ def test_the_saved_config_holds_the_precision_auto_chose(monkeypatch):
     other = saved.to_dict()
     other["agent"]["precision"] = "bfloat16"
     assert config_diff(saved.to_dict(), other) == []
+
+
+def test_with_overrides_edits_a_resolved_config_section_by_section():
+    from cpp_mujoco.training.config import with_overrides
+
+    base = resolve({"run.agent": "dreamerv3", "ls_imagine.intrinsic_head": False}, ["debug"])
+    edited = with_overrides(base, {"env.task": "cpp_mujoco/ShearSheep-v0", "agent.behavior.horizon": 7})
+    assert edited.env.task == "cpp_mujoco/ShearSheep-v0" and edited.agent.behavior.horizon == 7
+    assert base.env.task == "cpp_mujoco/HarvestLog-v0" and base.agent.behavior.horizon != 7   # a copy
+    with pytest.raises(ValueError, match="has no ls_imagine section"):
+        with_overrides(base, {"ls_imagine.jump_threshold": 0.6})
+    with pytest.raises(ValueError, match="run.steps: expected an integer"):
+        with_overrides(base, {"run.steps": "many"})
