@@ -2,9 +2,9 @@
 
 For each agent, one run of this tree and one of the baseline commit (a git worktree) train side by
 side, one per core, with the same command: HarvestLog-v0, the `cpu` sizes, one torch thread.
-From each run's metrics.jsonl it takes the span from the first log row after prefill to the end of
-the run, evaluations included, and reports env steps/s and updates/s over it, and the ratio of
-this code's to the baseline's. Both runs of a pair share the machine, so a ratio compares like
+From each run's metrics.jsonl it reports env steps/s and updates/s from the first log row after
+prefill to the last (`training.logging.training_throughput`: the periodic evaluations included,
+the final one not), and the ratio of this code's to the baseline's. Both runs of a pair share the machine, so a ratio compares like
 with like; the absolute rates depend on the CPU and on what else runs.
 
     MUJOCO_GL=egl python benchmarks/training_speed.py --agents dreamerv3 ls_imagine cpp \\
@@ -25,6 +25,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from report import command_line, write_report  # noqa: E402
 
+from cpp_mujoco.training.logging import training_throughput  # noqa: E402
+
 REPO = Path(__file__).resolve().parents[1]
 
 
@@ -34,19 +36,6 @@ def train_args(agent: str, logdir: Path, args: argparse.Namespace) -> list[str]:
             "--prefill", str(args.prefill), "--eval-every", str(args.eval_every), "--eval-episodes",
             str(args.eval_episodes), "--checkpoint-every", str(args.steps), "--video-every", "0",
             "--log-every", str(args.log_every), "--threads", "1", "--no-progress", "--logdir", str(logdir)]
-
-
-def throughput(metrics: Path, prefill: int) -> dict[str, float]:
-    """Env steps/s and updates/s from the first row at or after `prefill` to the last row."""
-    rows = [json.loads(line) for line in metrics.read_text().splitlines()]
-    train = [r for r in rows if r.get("kind") == "train"]
-    start = next(r for r in train if r["step"] >= prefill)
-    end_time = max(r["time"] for r in rows)
-    seconds = end_time - start["time"]
-    return {"seconds": seconds, "env_steps": rows[-1]["step"] - start["step"],
-            "updates": train[-1]["counters/updates"] - start["counters/updates"],
-            "env_steps_per_s": (rows[-1]["step"] - start["step"]) / seconds,
-            "updates_per_s": (train[-1]["counters/updates"] - start["counters/updates"]) / seconds}
 
 
 def cpu_name() -> str:
@@ -73,7 +62,7 @@ def run_pair(agent: str, trees: dict[str, Path], root: Path, args: argparse.Name
         log.close()
         if code != 0:
             raise SystemExit(f"{agent} on {label} exited {code}:\n{(root / f'{agent}-{label}.log').read_text()[-3000:]}")
-        out[label] = throughput(logdir / "metrics.jsonl", args.prefill)
+        out[label] = training_throughput(logdir / "metrics.jsonl", args.prefill)
     return out
 
 
@@ -82,9 +71,9 @@ def markdown(report: dict) -> str:
              f"Command: `{report['command']}`", "",
              f"Machine: {report['machine']}. HarvestLog-v0, `cpu` sizes, train ratio 16, one torch thread per "
              f"run; this code's and the baseline's run of an agent train side by side, one per core. Rates span "
-             f"the first log row after the {report['args']['prefill']}-step prefill to the end of the run "
-             f"({report['args']['steps']} env steps), evaluations ({report['args']['eval_episodes']} episodes "
-             f"every {report['args']['eval_every']} steps) included.", "",
+             f"the first log row after the {report['args']['prefill']}-step prefill to the last of the "
+             f"{report['args']['steps']}-step run, its periodic evaluations ({report['args']['eval_episodes']} "
+             f"episodes every {report['args']['eval_every']} steps) included.", "",
              "| agent | code | env steps/s | updates/s | env steps | seconds | this / baseline |",
              "|---|---|---:|---:|---:|---:|---:|"]
     for agent, pair in report["runs"].items():
@@ -93,7 +82,8 @@ def markdown(report: dict) -> str:
             r = pair[label]
             name = report["this"] if label == "this" else report["baseline"]
             lines.append(f"| {agent} | {name} | {r['env_steps_per_s']:.2f} | {r['updates_per_s']:.3f} | "
-                         f"{r['env_steps']} | {r['seconds']:.0f} | {f'{ratio:.2f}x' if label == 'this' else ''} |")
+                         f"{r['window_env_steps']:.0f} | {r['window_s']:.0f} | "
+                         f"{f'{ratio:.2f}x' if label == 'this' else ''} |")
     return "\n".join(lines) + "\n"
 
 

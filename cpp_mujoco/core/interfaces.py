@@ -107,5 +107,5 @@ class Observer:
 class Built:
     """A built run: the agent and the observers that feed it."""
 
-    agent: Any
+    agent: AgentLike
     observers: list[Observer] = field(default_factory=list)

@@ -44,7 +44,6 @@ from cpp_mujoco.ls_imagine.long_term import LSImagineConfig
 from cpp_mujoco.training.agents import AGENTS
 from cpp_mujoco.training.replay import ReplayConfig
 
-SECTIONS = ("run", "replay", "env", "agent", "ls_imagine", "cpp")
 # Fields a resumed run may change without being refused: they do not change what is learned.
 RUNTIME_FIELDS = ("run.steps", "run.logdir", "run.device", "run.eval_every", "run.eval_episodes",
                   "run.checkpoint_every", "run.log_every", "run.video_every", "run.progress", "run.keep_checkpoints",
@@ -120,6 +119,9 @@ class TrainConfig:
     @classmethod
     def load(cls, path: str | Path) -> "TrainConfig":
         return cls.from_dict(json.loads(Path(path).read_text()))
+
+
+SECTIONS = tuple(f.name for f in dataclasses.fields(TrainConfig) if f.name != "recipes")
 
 
 # -- recipes ------------------------------------------------------------------------------------

@@ -17,8 +17,8 @@ LAYERS = ("core", "envs", "assets", "affordance", "agent", "ls_imagine", "cpp", 
 ROOT_LAYER = "envs"
 
 
-def module_name(path: Path) -> str:
-    parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
+def module_name(path: Path, package: Path = PACKAGE) -> str:
+    parts = path.relative_to(package.parent).with_suffix("").parts
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 
@@ -35,9 +35,9 @@ def _runtime_nodes(tree: ast.AST):
                 stack.append(child)
 
 
-def imports(path: Path) -> set[str]:
+def imports(path: Path, package_dir: Path = PACKAGE) -> set[str]:
     """Every cpp_mujoco module a file imports (`from x import y` also names x.y, in case y is a module)."""
-    name = module_name(path)
+    name = module_name(path, package_dir)
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
     found = set()
     for node in _runtime_nodes(ast.parse(path.read_text())):
@@ -98,13 +98,12 @@ def test_no_import_cycles():
     assert not cycles, "modules importing each other in a circle:\n" + "\n".join(cycles)
 
 
-def test_lazy_relative_and_annotation_only_imports_are_read_right(tmp_path, monkeypatch):
+def test_lazy_relative_and_annotation_only_imports_are_read_right(tmp_path):
     package = tmp_path / "cpp_mujoco"
     (package / "agent").mkdir(parents=True)
     source = package / "agent" / "agent.py"
     source.write_text("from typing import TYPE_CHECKING\nfrom .rssm import Latent\n"
                       "if TYPE_CHECKING:\n    from cpp_mujoco.training.config import TrainConfig\n"
                       "def f():\n    from cpp_mujoco.viewer import live\n")
-    monkeypatch.setattr(__import__(__name__), "PACKAGE", package)
-    assert imports(source) == {"cpp_mujoco.agent.rssm", "cpp_mujoco.agent.rssm.Latent",
+    assert imports(source, package) == {"cpp_mujoco.agent.rssm", "cpp_mujoco.agent.rssm.Latent",
                                "cpp_mujoco.viewer", "cpp_mujoco.viewer.live"}

@@ -324,3 +324,17 @@ def test_with_overrides_edits_a_resolved_config_section_by_section():
         with_overrides(base, {"ls_imagine.jump_threshold": 0.6})
     with pytest.raises(ValueError, match="run.steps: expected an integer"):
         with_overrides(base, {"run.steps": "many"})
+
+
+@pytest.mark.parametrize("agent", AGENTS)
+def test_every_registered_agent_offers_the_agent_interface(agent):
+    import gymnasium as gym
+    import numpy as np
+
+    from cpp_mujoco.core.interfaces import AgentLike, Observer
+    from cpp_mujoco.training.agents import build
+
+    obs_space = gym.spaces.Dict({"rgb": gym.spaces.Box(0, 255, (16, 16, 3), np.uint8)})
+    built = build(resolve({"run.agent": agent}, ["debug"]), obs_space, gym.spaces.Discrete(12))
+    assert isinstance(built.agent, AgentLike) and all(isinstance(o, Observer) for o in built.observers)
+    assert not isinstance(object(), AgentLike)
