@@ -8,8 +8,9 @@ Observations (`policy`): a dict of arrays with a leading batch axis B (one row p
 
 Training batches (`train`): numpy arrays or tensors of shape (B, T, ...):
   every obs key as above, with the extra time axis T
-  "action"       int64 (B, T): index of the action that LED TO obs t (value ignored where
-                 is_first); indices >= act_space.n are world-model-only actions (extra_actions)
+  "action"       the action that LED TO obs t (value ignored where is_first): for a Discrete
+                 act_space int64 (B, T) indices, where indices >= act_space.n are world-model-only
+                 actions (extra_actions); for a Box in [-1, 1] float32 (B, T, A) vectors
   "reward"       float32 (B, T): reward received on arriving at obs t
   "is_first"     bool (B, T)
   "is_terminal"  bool (B, T): obs t is terminal (continue target = 1 - is_terminal)
@@ -28,6 +29,8 @@ from typing import Any, Literal, NamedTuple
 import gymnasium as gym
 import numpy as np
 import torch
+
+from cpp_mujoco.core.actions import ActionSpec
 
 from .behavior import ActorCritic, Trajectory
 from .config import (
@@ -83,21 +86,22 @@ def resolve_precision(precision: str, device: torch.device) -> str:
     return "bfloat16" if native else "float32"
 
 
-def build_networks(obs_space: gym.spaces.Dict, act_space: gym.spaces.Discrete, config: AgentConfig
+def build_networks(obs_space: gym.spaces.Dict, act_space: gym.Space, config: AgentConfig
                    ) -> tuple[WorldModel, ActorCritic]:
-    assert isinstance(act_space, gym.spaces.Discrete), "the DreamerV3 core supports Discrete actions"
-    wm = WorldModel(obs_space, int(act_space.n), config.world_model)
-    behavior = ActorCritic(wm.feat_dim, int(act_space.n), config.behavior, config.world_model.bins)
+    actions = ActionSpec.of(act_space)
+    wm = WorldModel(obs_space, actions.size, config.world_model, continuous=actions.continuous)
+    behavior = ActorCritic(wm.feat_dim, actions.size, config.behavior, config.world_model.bins,
+                           continuous=actions.continuous)
     return wm, behavior
 
 
 class Agent:
-    """DreamerV3 agent for Dict observation spaces and Discrete actions.
+    """DreamerV3 agent for Dict observation spaces and Discrete or [-1, 1]-Box actions.
 
     Construction seeds torch's global RNG with `config.seed`, so that two agents built and trained
     the same way produce identical numbers on CPU."""
 
-    def __init__(self, obs_space: gym.spaces.Dict, act_space: gym.spaces.Discrete, config: AgentConfig):
+    def __init__(self, obs_space: gym.spaces.Dict, act_space: gym.Space, config: AgentConfig):
         if config.precision not in ("auto", *PRECISIONS):
             raise ValueError(f"unknown precision {config.precision!r}; expected auto or one of {PRECISIONS}")
         torch.manual_seed(config.seed)
@@ -108,7 +112,8 @@ class Agent:
             warnings.warn(f"precision='bfloat16' on a CPU without native bfloat16 (none of {NATIVE_BF16_FLAGS} "
                           "in /proc/cpuinfo): autocast is emulated and slower than float32 here", stacklevel=2)
         self.obs_space, self.act_space = obs_space, act_space
-        self.num_actions = int(act_space.n)
+        self.actions = ActionSpec.of(act_space)
+        self.num_actions = self.actions.size
         self.wm, self.behavior = (m.to(self.device) for m in self.build_networks(obs_space, act_space, config))
         self.wm_opt = Optimizer(self.wm.parameters(), config.wm_opt, scaled=self.wm.heads.parameters(),
                                 lr_scale=config.head_lr_scale)
@@ -117,7 +122,7 @@ class Agent:
         if config.compile:
             self._compile()
 
-    def build_networks(self, obs_space: gym.spaces.Dict, act_space: gym.spaces.Discrete, config: AgentConfig
+    def build_networks(self, obs_space: gym.spaces.Dict, act_space: gym.Space, config: AgentConfig
                        ) -> tuple[WorldModel, ActorCritic]:
         """Hook: variants (LS-Imagine, CPP) return subclassed world models / behaviours here."""
         return build_networks(obs_space, act_space, config)
@@ -155,9 +160,10 @@ class Agent:
     def policy(self, obs: dict[str, Any], state: PolicyState | None = None,
                mode: Literal["sample", "mode"] = "sample", predict: bool = False
                ) -> tuple[np.ndarray, PolicyState, dict[str, Any]]:
-        """One step for a batch of envs. Returns (action int64 (B,), new state, info).
+        """One step for a batch of envs. Returns (action, new state, info): int64 indices (B,) for a
+        Discrete act_space, float32 vectors (B, A) clipped to [-1, 1] for a Box.
 
-        info["embed"]: encoder embedding (B, E) of the current obs. With predict=True also the
+        info["action_probs"] (B, n): the actor's probabilities (Discrete only). info["embed"]: encoder embedding (B, E) of the current obs. With predict=True also the
         prior's prediction of the current step made before seeing it: info["prior_recon"]
         (dict key -> (B, H, W, C) in [0, 1] for images, (B, D) for vectors) and
         info["prior_reward"] (B,), the extrinsic reward head's r̂_t (not the intrinsic head's:
@@ -172,13 +178,20 @@ class Agent:
         latent, prior = self.wm.rssm.obs_step(state.latent, state.action, embed, data["is_first"], wm_cond)
         dist = self.behavior.actor_dist(self.behavior.inputs(latent.feat(), ac_cond))
         action = dist.sample() if mode == "sample" else dist.mode()
-        info: dict[str, Any] = {"embed": embed.cpu().numpy(), "action_probs": dist.probs.cpu().numpy()}
+        info: dict[str, Any] = {"embed": embed.cpu().numpy()}
+        if not self.actions.continuous:
+            info["action_probs"] = dist.probs.cpu().numpy()
         if predict:
             info["prior_recon"] = self._decode_feat(prior.feat(), wm_cond)
             reward = self.wm.head_dist("reward", self.wm.head_input("reward", prior.feat(), wm_cond))
             info["prior_reward"] = reward.mean.cpu().numpy()
         new_state = PolicyState(latent, self.wm.pad_action(action))
-        return action.argmax(-1).cpu().numpy(), new_state, info
+        return self._env_action(action).cpu().numpy(), new_state, info
+
+    def _env_action(self, action: Tensor) -> Tensor:
+        """The actor's one-hot or continuous sample (..., A) -> what the env takes: an index (...),
+        or the sample clipped to [-1, 1] (..., A)."""
+        return action.clamp(-1.0, 1.0) if self.actions.continuous else action.argmax(-1)
 
     # -- inspection ---------------------------------------------------------------------------
     def _decode_feat(self, feat: Tensor, wm_cond: Tensor | None) -> dict[str, np.ndarray]:
@@ -199,7 +212,8 @@ class Agent:
     def imagine(self, start: PolicyState | Latent, horizon: int, mode: Literal["sample", "mode"] = "sample",
                 wm_cond: Tensor | None = None, ac_cond: Tensor | None = None) -> dict[str, Any]:
         """Open-loop imagination with the actor from `start` (N, ...). Returns latents (N, H+1, ...),
-        action indices (N, H), reward (N, H) and continue probability (N, H) for s_1..s_H."""
+        actions (N, H) indices or (N, H, A) vectors, reward (N, H) and continue probability (N, H)
+        for s_1..s_H."""
         latent = start.latent if isinstance(start, PolicyState) else start
 
         def act(s: Latent) -> Tensor:
@@ -209,7 +223,7 @@ class Agent:
         latents, actions = self.wm.imagine(latent, act, horizon, wm_cond)
         feat = latents.feat()[:, 1:]
         cond = None if wm_cond is None else wm_cond[:, None].expand(-1, horizon, -1)
-        return {"latent": latents, "action": actions.argmax(-1),
+        return {"latent": latents, "action": self._env_action(actions),
                 "reward": self.wm.imagined_reward(feat, cond), "cont": self.wm.continue_prob(feat, cond)}
 
     # -- learning -----------------------------------------------------------------------------
@@ -264,7 +278,7 @@ class Agent:
 
     def _imagine_rollout(self, start: Latent, act, horizon: int, wm_cond: Tensor | None,
                          data: dict[str, Tensor]) -> tuple[Latent, Tensor, dict[str, Tensor]]:
-        """(states (N, H+1), one-hot actions (N, H, A), extra trajectory fields): the rollout an
+        """(states (N, H+1), actions (N, H, A), extra trajectory fields): the rollout an
         extension replaces (LS-Imagine's mixed imagination) while the bookkeeping stays here."""
         latents, actions = self.wm.imagine(start, act, horizon, wm_cond)
         return latents, actions, {}

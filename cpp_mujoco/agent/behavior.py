@@ -1,4 +1,4 @@
-"""Actor-critic learned in imagination (DreamerV3), for discrete actions.
+"""Actor-critic learned in imagination (DreamerV3), for discrete or continuous actions.
 
 Along an imagined trajectory s_0..s_H with actions a_0..a_{H-1}, predicted rewards r_1..r_H,
 continue probabilities c_1..c_H (c_0: the real step's 1 - is_terminal) and critic values v_t:
@@ -10,7 +10,10 @@ continue probabilities c_1..c_H (c_0: the real step's 1 - is_terminal) and criti
   critic (two-hot)   L_v  = -mean_t w_t [ ln p_v(sg R_t | s_t) + reg ln p_v(sg v_slow(s_t) | s_t) ]
 
 v_slow is an EMA copy of the critic (rate 0.02), a regression target that keeps the critic from
-drifting fast.
+drifting fast. pi is a one-hot categorical for discrete actions and a `BoundedNormal` for
+continuous ones; both learn by the REINFORCE term above, as in the DreamerV3 of 2025 (its first
+version backpropagated through the dynamics for continuous actions; here trajectories are detached
+from the world model, docs/decisions.md "Continuous actions learn by REINFORCE").
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ import torch
 from torch import nn
 
 from .config import BehaviorConfig
-from .distributions import OneHotCategorical, TwoHot, symlog_bins
+from .distributions import BoundedNormal, OneHotCategorical, TwoHot, symlog_bins
 from .networks import Head
 
 Tensor = torch.Tensor
@@ -68,7 +71,7 @@ class Trajectory:
     """An imagined trajectory, all detached from the world model."""
 
     feat: Tensor  # (N, H + 1, F) model features of s_0..s_H
-    action: Tensor  # (N, H, A) one-hot env actions a_0..a_{H-1}
+    action: Tensor  # (N, H, A) actions a_0..a_{H-1}: one-hot, or the actor's continuous samples
     reward: Tensor  # (N, H) rewards r_1..r_H
     cont: Tensor  # (N, H + 1) continue c_0..c_H
     cond: Tensor | None = None  # (N, cond_dim) actor-critic conditioning, fixed along the trajectory
@@ -77,11 +80,12 @@ class Trajectory:
 
 
 class ActorCritic(nn.Module):
-    def __init__(self, feat_dim: int, num_actions: int, cfg: BehaviorConfig, bins: int):
+    def __init__(self, feat_dim: int, num_actions: int, cfg: BehaviorConfig, bins: int, continuous: bool = False):
         super().__init__()
-        self.cfg = cfg
+        self.cfg, self.continuous = cfg, continuous
         in_dim = feat_dim + cfg.cond_dim
-        self.actor = Head(in_dim, num_actions, cfg.actor)
+        # A continuous actor outputs a mean and a std input per action dimension.
+        self.actor = Head(in_dim, 2 * num_actions if continuous else num_actions, cfg.actor)
         self.critic = Head(in_dim, bins, cfg.critic, zero_init=True)
         self.slow_critic = copy.deepcopy(self.critic).requires_grad_(False)
         self.normalizer = ReturnNormalizer(cfg.return_low, cfg.return_high, cfg.return_rate, cfg.return_max_scale)
@@ -96,7 +100,9 @@ class ActorCritic(nn.Module):
         cond = cond.reshape(cond.shape[0], *[1] * (feat.dim() - 2), -1).expand(*feat.shape[:-1], -1)
         return torch.cat([feat, cond], -1)
 
-    def actor_dist(self, x: Tensor) -> OneHotCategorical:
+    def actor_dist(self, x: Tensor) -> OneHotCategorical | BoundedNormal:
+        if self.continuous:
+            return BoundedNormal(self.actor(x), self.cfg.actor_min_std, self.cfg.actor_max_std)
         return OneHotCategorical(self.actor(x), self.cfg.actor_unimix)
 
     def critic_dist(self, x: Tensor, slow: bool = False) -> TwoHot:

@@ -29,9 +29,9 @@ RUNTIME_FIELDS = ("device", "compile", "precision")
 TUNABLE_FIELDS = (
     "wm_opt.lr", "wm_opt.eps", "wm_opt.clip", "actor_opt.lr", "actor_opt.eps", "actor_opt.clip",
     "critic_opt.lr", "critic_opt.eps", "critic_opt.clip", "batch_size", "batch_length",
-    *(f"behavior.{k}" for k in ("horizon", "gamma", "lam", "entropy", "actor_unimix", "return_low",
-                                "return_high", "return_rate", "return_max_scale", "slow_critic_rate",
-                                "slow_critic_every", "slow_critic_reg")),
+    *(f"behavior.{k}" for k in ("horizon", "gamma", "lam", "entropy", "actor_unimix", "actor_min_std",
+                                "actor_max_std", "return_low", "return_high", "return_rate",
+                                "return_max_scale", "slow_critic_rate", "slow_critic_every", "slow_critic_reg")),
 )
 
 
@@ -118,7 +118,9 @@ class BehaviorConfig:
     gamma: float = 0.997
     lam: float = 0.95
     entropy: float = 3e-4
-    actor_unimix: float = 0.01
+    actor_unimix: float = 0.01   # discrete actions
+    actor_min_std: float = 0.1   # continuous actions: the std range of the BoundedNormal actor
+    actor_max_std: float = 1.0
     # Return normaliser: EMA of the 5th and 95th return percentiles, scale = max(1, high - low).
     return_low: float = 0.05
     return_high: float = 0.95

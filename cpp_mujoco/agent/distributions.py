@@ -15,6 +15,8 @@ the prediction is symexp(sum_i p_i b_i), so encode -> decode is exact inside the
 
 from __future__ import annotations
 
+import math
+
 import torch
 import torch.nn.functional as F
 
@@ -99,6 +101,38 @@ class OneHotCategorical:
 
     def entropy(self) -> Tensor:
         return -(self.probs * self.logits).sum(-1)
+
+
+class BoundedNormal:
+    """DreamerV3's actor for continuous actions in [-1, 1], independent over the last axis:
+
+      mean = tanh(m),   std = (max_std - min_std) sigmoid(s + 2) + min_std,   [m, s] = raw output
+
+    The +2 starts the std near max_std (broad exploration); min_std keeps it from collapsing.
+    Samples are not squashed: the agent clips them to [-1, 1] where they enter the env and the
+    world model, and REINFORCE takes the log-probability of the sample itself."""
+
+    def __init__(self, raw: Tensor, min_std: float = 0.1, max_std: float = 1.0):
+        m, s = full_precision(raw).chunk(2, -1)
+        self.loc = torch.tanh(m)
+        self.std = (max_std - min_std) * torch.sigmoid(s + 2.0) + min_std
+
+    @property
+    def mean(self) -> Tensor:
+        return self.loc
+
+    def mode(self) -> Tensor:
+        return self.loc
+
+    def sample(self) -> Tensor:
+        return (self.loc + self.std * torch.randn_like(self.loc)).detach()
+
+    def log_prob(self, x: Tensor) -> Tensor:
+        z = (x - self.loc) / self.std
+        return (-0.5 * z ** 2 - torch.log(self.std) - 0.5 * math.log(2 * math.pi)).sum(-1)
+
+    def entropy(self) -> Tensor:
+        return (torch.log(self.std) + 0.5 * math.log(2 * math.pi * math.e)).sum(-1)
 
 
 def categorical_kl(p_logits: Tensor, q_logits: Tensor) -> Tensor:

@@ -34,10 +34,12 @@ def masked_mean(x: Tensor, mask: Tensor | None) -> Tensor:
 
 
 class WorldModel(nn.Module):
-    def __init__(self, obs_space: gym.spaces.Dict, num_actions: int, cfg: WorldModelConfig):
+    def __init__(self, obs_space: gym.spaces.Dict, num_actions: int, cfg: WorldModelConfig, continuous: bool = False):
         super().__init__()
+        if continuous and cfg.rssm.extra_actions:
+            raise ValueError("world-model-only actions (rssm.extra_actions) need a Discrete action space")
         self.cfg = cfg
-        self.num_actions = num_actions
+        self.num_actions, self.continuous = num_actions, continuous
         self.image_keys, self.vector_keys = split_keys(obs_space)
         self.encoder = MultiEncoder(obs_space, cfg.encoder_cnn, cfg.encoder_mlp, cfg.symlog_inputs)
         self.rssm = RSSM(cfg.rssm, self.encoder.out_dim, num_actions + cfg.rssm.extra_actions)
@@ -77,12 +79,19 @@ class WorldModel(nn.Module):
         return embed.reshape(*lead, embed.shape[-1])  # explicit size: lead may hold 0 steps
 
     def action_input(self, action: Tensor) -> Tensor:
-        """Int64 action indices (...) -> one-hot over env + world-model-only actions."""
+        """Replayed actions -> the RSSM's action input: int64 indices (...) -> one-hot over env +
+        world-model-only actions; continuous vectors (..., A) pass through as float."""
+        if self.continuous:
+            return action.float()
         return F.one_hot(action.long(), self.rssm.action_dim).float()
 
-    def pad_action(self, onehot: Tensor) -> Tensor:
-        """Env-action one-hot (..., num_actions) -> (..., num_actions + extra_actions)."""
-        return F.pad(onehot, (0, self.rssm.action_dim - onehot.shape[-1]))
+    def pad_action(self, action: Tensor) -> Tensor:
+        """The actor's action -> the RSSM's input: an env-action one-hot (..., num_actions) padded to
+        (..., num_actions + extra_actions); a continuous sample clipped to [-1, 1], the range the
+        env receives and the replay holds."""
+        if self.continuous:
+            return action.clamp(-1.0, 1.0)
+        return F.pad(action, (0, self.rssm.action_dim - action.shape[-1]))
 
     def _with_cond(self, feat: Tensor, cond: Tensor | None) -> Tensor:
         if self.cfg.rssm.cond_dim == 0:
@@ -160,7 +169,8 @@ class WorldModel(nn.Module):
 
     def imagine(self, start: Latent, policy: Callable[[Latent], Tensor], horizon: int,
                 cond: Tensor | None = None) -> tuple[Latent, Tensor]:
-        """Roll the prior forward from `start` (N, ...) with env actions a_t = policy(s_t) (one-hot).
+        """Roll the prior forward from `start` (N, ...) with env actions a_t = policy(s_t) (one-hot or
+        continuous samples).
         Returns states (N, horizon + 1, ...) with s_0 = start, and actions (N, horizon, A)."""
         states, actions = [start], []
         for _ in range(horizon):

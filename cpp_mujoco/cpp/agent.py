@@ -36,7 +36,7 @@ from cpp_mujoco.agent.config import AgentConfig
 from cpp_mujoco.agent.world_model import WorldModel
 from cpp_mujoco.cpp.memory import context_dim
 from cpp_mujoco.cpp.stack import CPP_AGENTS
-from cpp_mujoco.ls_imagine.agent import LSImagineAgent, VariantConfig, _variant
+from cpp_mujoco.ls_imagine.agent import LSImagineAgent, VariantConfig, _variant, require_discrete
 from cpp_mujoco.ls_imagine.long_term import (
     LongTermWorldModel,
     with_affordance,
@@ -126,4 +126,5 @@ def make_cpp_agent(agent_name: str, obs_space: gym.spaces.Dict, act_space: gym.s
     defaults, intrinsic head on)."""
     if agent_name not in CPP_AGENTS:
         raise ValueError(f"unknown CPP agent {agent_name!r}; expected one of {CPP_AGENTS}")
+    require_discrete(agent_name, act_space)
     return CPPAgent(obs_space, act_space, _variant(agent_name, config), agent_name=agent_name)

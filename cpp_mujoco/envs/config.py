@@ -27,13 +27,17 @@ class EnvConfig:
     # None: the task's own rule
     spawn_distance: list | None = None
     action_repeat: int | None = None      # dmc only (default 2)
-    dmc_bins: int = 3                     # dmc only: bins per action dimension (docs/decisions.md)
+    # dmc only: None: the suite's continuous actions; n: a Discrete space of n bins per action
+    # dimension (docs/decisions.md "dmc actions: continuous, or discretised on request")
+    dmc_bins: int | None = None
 
     def __post_init__(self):
         if self.num_envs < 1:
             raise ValueError(f"env.num_envs must be >= 1, got {self.num_envs}")
         if self.max_episode_steps is not None and self.max_episode_steps < 1:
             raise ValueError(f"env.max_episode_steps must be >= 1, got {self.max_episode_steps}")
+        if self.dmc_bins is not None and self.dmc_bins < 2:
+            raise ValueError(f"env.dmc_bins must be >= 2 (or None: continuous actions), got {self.dmc_bins}")
 
     @property
     def is_dmc(self) -> bool:
@@ -47,8 +51,11 @@ class EnvConfig:
                 raise ValueError(f"env.spawn_distance changes where a forager spawns; dmc tasks have none ({cfg.task})")
             if cfg.action_repeat is None:
                 cfg.action_repeat = DEFAULT_ACTION_REPEAT
-        elif cfg.action_repeat is not None:
-            raise ValueError(f"env.action_repeat is a dm_control setting; {cfg.task} steps at its own 20 Hz")
+        else:
+            if cfg.action_repeat is not None:
+                raise ValueError(f"env.action_repeat is a dm_control setting; {cfg.task} steps at its own 20 Hz")
+            if cfg.dmc_bins is not None:
+                raise ValueError(f"env.dmc_bins is a dm_control setting; {cfg.task} has Discrete actions of its own")
         if cfg.spawn_distance is not None:
             ranges = [[r.min_target_distance, r.max_target_distance] for r in spawn_rules(cfg.spawn_distance)]
             cfg.spawn_distance = ranges[0] if len(ranges) == 1 else ranges

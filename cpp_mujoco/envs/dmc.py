@@ -1,8 +1,11 @@
 """dm_control suite pixel tasks as Gymnasium envs for the same trainer: `dmc/<domain>-<task>`.
 
 Observation: Dict(rgb=(64, 64, 3) uint8) from one camera; action repeat 2 (DreamerV3's setting);
-episodes of 1000 physics steps (500 agent steps) end by truncation. The agent core is Discrete-only,
-so the continuous action box is discretised (docs/decisions.md, "dmc actions are discretised"):
+episodes of 1000 physics steps (500 agent steps) end by truncation.
+
+Actions: by default the suite's own continuous actions, as a Box in [-1, 1] per dimension mapped
+linearly onto the task's bounds (DreamerV3's normalised actions). With `bins` set, a Discrete
+space instead (docs/decisions.md, "dmc actions: continuous, or discretised on request"):
   - every action dimension gets `bins` evenly spaced values in [low, high] (bins=3: low, 0, high);
   - the joint product of bins is used while it has at most MAX_JOINT actions (cartpole: 3,
     reacher/ball_in_cup/pendulum/acrobot: <= 9, hopper 9*9=81 with bins 3...),
@@ -62,7 +65,7 @@ def action_table(low: np.ndarray, high: np.ndarray, bins: int) -> np.ndarray:
 class DMCEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
 
-    def __init__(self, task: str, size: int = 64, action_repeat: int = 2, bins: int = 3,
+    def __init__(self, task: str, size: int = 64, action_repeat: int = 2, bins: int | None = None,
                  render_mode: str | None = "rgb_array"):
         import mujoco
         from dm_control import suite
@@ -74,8 +77,13 @@ class DMCEnv(gym.Env):
         self._camera = CAMERAS.get(domain, 0)
         self._size = size
         spec = self._env.action_spec()
-        self.actions = action_table(spec.minimum.astype(np.float64), spec.maximum.astype(np.float64), bins)
-        self.action_space = gym.spaces.Discrete(len(self.actions))
+        self._low, self._high = spec.minimum.astype(np.float64), spec.maximum.astype(np.float64)
+        if bins is None:
+            self.actions = None
+            self.action_space = gym.spaces.Box(-1.0, 1.0, spec.shape, np.float32)
+        else:
+            self.actions = action_table(self._low, self._high, bins)
+            self.action_space = gym.spaces.Discrete(len(self.actions))
         self.observation_space = gym.spaces.Dict(
             {"rgb": gym.spaces.Box(0, 255, (size, size, 3), np.uint8)})
         self.render_mode = render_mode
@@ -93,8 +101,17 @@ class DMCEnv(gym.Env):
         self._env.reset()
         return self._obs(), {"success": False}
 
+    def _physics_action(self, action) -> np.ndarray:
+        if self.actions is not None:
+            return self.actions[int(action)]
+        action = np.asarray(action, np.float64)
+        if action.shape != self.action_space.shape:
+            raise ValueError(f"expected an action of shape {self.action_space.shape} in [-1, 1], got {action.shape}")
+        unit = (np.clip(action, -1.0, 1.0) + 1.0) / 2.0
+        return self._low + unit * (self._high - self._low)
+
     def step(self, action):
-        act = self.actions[int(action)]
+        act = self._physics_action(action)
         reward, terminated, truncated = 0.0, False, False
         for _ in range(self._repeat):
             ts = self._env.step(act)

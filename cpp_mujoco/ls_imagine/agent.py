@@ -143,7 +143,7 @@ class LSImagineAgent(DreamerV3Agent):
         out = mixed_imagine(self.wm, latent, act, horizon, wm_cond, threshold, self.jump_fn)
         feat = out["latent"].feat()[:, 1:]
         cond = None if wm_cond is None else wm_cond[:, None].expand(-1, horizon, -1)
-        out["action"] = out["action"].argmax(-1)
+        out["action"] = self._env_action(out["action"])
         out["reward"] = self.wm.imagined_reward(feat, cond)
         out["cont"] = self.wm.continue_prob(feat, cond)
         return out
@@ -157,6 +157,14 @@ class LSImagineAgent(DreamerV3Agent):
         return out["latent"], out["action"], {k: out[k] for k in ("delta", "long_return", "is_jump")}
 
 
+def require_discrete(agent_name: str, act_space: gym.Space) -> None:
+    """The LS-Imagine and CPP agents act in the forager tasks' Discrete action space (the jump
+    action and the memory context count actions); plain DreamerV3 also takes continuous ones."""
+    if not isinstance(act_space, gym.spaces.Discrete):
+        raise ValueError(f"the {agent_name} agent needs a Discrete action space, got {act_space}; "
+                         "continuous actions train with plain dreamerv3 (no ls_imagine section)")
+
+
 def make_agent(agent_name: str, obs_space: gym.spaces.Dict, act_space: gym.spaces.Discrete,
                config: AgentConfig | VariantConfig) -> DreamerV3Agent:
     """Build "dreamerv3" or "ls_imagine" (the CPP agents: `cpp_mujoco.cpp.agent.make_cpp_agent`);
@@ -164,4 +172,5 @@ def make_agent(agent_name: str, obs_space: gym.spaces.Dict, act_space: gym.space
     classes = {cls.agent_name: cls for cls in (DreamerV3Agent, LSImagineAgent)}
     if agent_name not in classes:
         raise ValueError(f"unknown agent {agent_name!r}; expected one of {tuple(classes)}")
+    require_discrete(agent_name, act_space)
     return classes[agent_name](obs_space, act_space, _variant(agent_name, config))

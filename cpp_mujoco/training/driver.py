@@ -4,7 +4,7 @@ Gymnasium 1.x vector envs autoreset in NEXT_STEP mode: after a step that ends an
 (terminated or truncated) for env i, the *next* `step` call ignores env i's action and returns
 the first observation of a new episode, with reward 0 and terminated = truncated = False.
 The driver tracks which envs ended on the previous call and marks that returned step
-`is_first`, with action 0 and reward 0; `is_terminal` is set only on real terminations (a
+`is_first`, with a zero action and reward 0; `is_terminal` is set only on real terminations (a
 truncated episode's last step is not terminal: its value is bootstrapped). So every step record
 follows the agent's batch contract (cpp_mujoco/agent/agent.py): `action` is the action that led
 to this observation and `reward` the reward received on arriving here.
@@ -18,6 +18,8 @@ from typing import Any, Callable
 import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AsyncVectorEnv, AutoresetMode, SyncVectorEnv
+
+from cpp_mujoco.core.actions import ActionSpec
 
 
 @dataclass
@@ -39,6 +41,7 @@ class Driver:
         self.num_envs = len(env_fns)
         self.obs_space = self.envs.single_observation_space
         self.act_space = self.envs.single_action_space
+        self.actions = ActionSpec.of(self.act_space)
         self._ended = np.zeros(self.num_envs, bool)
         self._ret = np.zeros(self.num_envs, np.float64)
         self._len = np.zeros(self.num_envs, np.int64)
@@ -50,18 +53,19 @@ class Driver:
         self._ret[:] = 0
         self._len[:] = 0
         step = dict(obs)
-        step.update(action=np.zeros(n, np.int64), reward=np.zeros(n, np.float32),
+        step.update(action=self.actions.noop(n), reward=np.zeros(n, np.float32),
                     is_first=np.ones(n, bool), is_terminal=np.zeros(n, bool))
         return step, info
 
     def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], dict[str, Any], list[Episode]]:
         """One vector step. Returns the step record (B, ...), the vector info and the episodes
         that ended with this step."""
-        action = np.asarray(action, np.int64)
+        action = self.actions.check(action, self.num_envs)
         obs, reward, terminated, truncated, info = self.envs.step(action)
         first = self._ended.copy()
         step = dict(obs)
-        step.update(action=np.where(first, 0, action), reward=np.where(first, 0.0, reward).astype(np.float32),
+        recorded = np.where(first.reshape(-1, *[1] * (action.ndim - 1)), self.actions.noop(self.num_envs), action)
+        step.update(action=recorded, reward=np.where(first, 0.0, reward).astype(np.float32),
                     is_first=first, is_terminal=np.asarray(terminated, bool) & ~first)
         ended = (np.asarray(terminated) | np.asarray(truncated)) & ~first
         self._ret = np.where(first, 0.0, self._ret + step["reward"])

@@ -13,6 +13,8 @@ from typing import Any, Callable
 import gymnasium as gym
 import numpy as np
 
+from cpp_mujoco.core.actions import ActionSpec
+
 
 def evaluation_step(agent, evaluators: list, step: dict[str, np.ndarray], obs_keys: list[str], state,
                     mode: str = "mode", predict: bool = False) -> tuple[np.ndarray, Any, dict[str, Any]]:
@@ -57,10 +59,12 @@ def run_episodes(agent, env_fn: Callable[[], gym.Env], seeds: list[int], paralle
     results = []
     obs_list: list[dict[str, np.ndarray] | None] = [None] * n
     is_first = np.zeros(n, bool)
-    last_action, last_reward = np.zeros(n, np.int64), np.zeros(n, np.float32)  # as the training driver records
+    actions = ActionSpec.of(envs[0].action_space)
+    last_action, last_reward = actions.noop(n), np.zeros(n, np.float32)  # as the training driver records
     start_distance, closest = np.full(n, np.nan), np.full(n, np.nan)
     reach_now = np.zeros(n, bool)                                    # a target in reach where the slot acts next
-    taken = np.zeros((n, envs[0].action_space.n), np.int64)      # actions taken in the episode
+    # Actions taken in the episode, counted per Discrete action (a forager's outcome diagnostics).
+    taken = np.zeros((n, 0 if actions.continuous else actions.size), np.int64)
     in_reach = np.zeros_like(taken)                                  # ... of them with a target in reach
     evaluators = [o.evaluator(n) for o in observers or []]
     bar = None
@@ -78,7 +82,7 @@ def run_episodes(agent, env_fn: Callable[[], gym.Env], seeds: list[int], paralle
             taken[i], in_reach[i] = 0, 0
             reach_now[i] = info.get("phase_gt") == "complete"
             ret[i], length[i], is_first[i] = 0.0, 0, True
-            last_action[i], last_reward[i] = 0, 0.0
+            last_action[i], last_reward[i] = 0, 0.0   # zeros: the noop of either action kind
         else:
             slot_seed[i] = None
 
@@ -96,13 +100,15 @@ def run_episodes(agent, env_fn: Callable[[], gym.Env], seeds: list[int], paralle
         for i in range(n):
             if slot_seed[i] is None:
                 continue
-            obs_list[i], r, term, trunc, info = envs[i].step(int(action[i]))
-            last_action[i], last_reward[i] = int(action[i]), r
+            act = action[i] if actions.continuous else int(action[i])
+            obs_list[i], r, term, trunc, info = envs[i].step(act)
+            last_action[i], last_reward[i] = act, r
             ret[i] += r
             length[i] += 1
             closest[i] = min(closest[i], info.get("target_distance", np.nan))
-            taken[i, int(action[i])] += 1
-            in_reach[i, int(action[i])] += reach_now[i]        # chosen in the state before this step
+            if not actions.continuous:
+                taken[i, act] += 1
+                in_reach[i, act] += reach_now[i]        # chosen in the state before this step
             reach_now[i] = info.get("phase_gt") == "complete"
             if term or trunc:
                 success = bool(info.get("success", False))

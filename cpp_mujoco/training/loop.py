@@ -36,6 +36,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+from cpp_mujoco.core.actions import ActionSpec
 from cpp_mujoco.training import agents as agent_registry
 from cpp_mujoco.training import checkpoint as ckpt
 from cpp_mujoco.training.config import TrainConfig, config_diff
@@ -43,7 +44,7 @@ from cpp_mujoco.training.driver import Driver
 from cpp_mujoco.training.envs import eval_seeds, make_task_env, max_steps, train_env_fns
 from cpp_mujoco.training.episodes import write_report
 from cpp_mujoco.training.logging import Logger
-from cpp_mujoco.training.replay import BASE_FIELDS, Replay
+from cpp_mujoco.training.replay import Replay, base_fields
 
 COUNTERS = ("env_steps", "updates", "episodes", "successes", "iteration")
 
@@ -65,9 +66,9 @@ def _due(every: int | None, now: int, before: int) -> bool:
     return bool(every) and now // every > before // every
 
 
-def replay_spec(obs_space: gym.spaces.Dict, observers: list) -> dict:
+def replay_spec(obs_space: gym.spaces.Dict, actions: ActionSpec, observers: list) -> dict:
     spec = {k: (s.shape, s.dtype) for k, s in obs_space.spaces.items()}
-    spec.update(BASE_FIELDS)
+    spec.update(base_fields(actions))
     for o in observers:
         spec.update(o.fields)
     return spec
@@ -192,8 +193,8 @@ class Trainer:
         self.batch_size, self.batch_length = acfg.batch_size, acfg.batch_length
         obs_space = agent_registry.agent_obs_space(self.driver.obs_space, self.observers)
         self.obs_keys = list(self.driver.obs_space.spaces) + [k for o in self.observers for k in o.policy_keys]
-        self.replay = Replay(replay_spec(obs_space, self.observers), cfg.replay.capacity, cfg.env.num_envs,
-                             self.batch_length, seed=cfg.run.seed,
+        self.replay = Replay(replay_spec(obs_space, self.driver.actions, self.observers), cfg.replay.capacity,
+                             cfg.env.num_envs, self.batch_length, seed=cfg.run.seed,
                              rewarded_fraction=cfg.replay.rewarded_fraction, rewarded_beta=cfg.replay.rewarded_beta)
         self.resumed_from = self.initialised_from = None
         if not loaded and cfg.run.init_from:
@@ -290,7 +291,7 @@ class Trainer:
         while c["env_steps"] < cfg.run.steps:
             # Act on the current step, then store it (the stored action is the one that led here).
             if c["env_steps"] < cfg.run.prefill:
-                action = self.rng.integers(self.driver.act_space.n, size=cfg.env.num_envs)
+                action = self.driver.actions.random(self.rng, cfg.env.num_envs)
                 agent_info = None
             else:
                 action, state, agent_info = self.agent.policy(self.policy_obs(step), state)
@@ -316,7 +317,11 @@ class Trainer:
             if now >= cfg.run.prefill and self.replay.can_sample():
                 due = math.floor((now - cfg.run.prefill) * cfg.run.train_ratio / per_update)
                 while c["updates"] < due:
-                    metrics = self.agent.train(self.replay.sample(self.batch_size))
+                    batch = self.replay.sample(self.batch_size)
+                    started = time.perf_counter()
+                    metrics = self.agent.train(batch)
+                    # The gradient step alone, sampling excluded (sheeprl's Time/sps_train measures the same).
+                    metrics["update_s"] = time.perf_counter() - started
                     c["updates"] += 1
                     for k, v in metrics.items():
                         train_metrics.setdefault(k, []).append(v)

@@ -31,6 +31,8 @@ from typing import Any
 
 import numpy as np
 
+from cpp_mujoco.core.actions import ActionSpec
+
 MAX_CAPACITY = 1_000_000
 
 
@@ -55,12 +57,17 @@ class ReplayConfig:
 
 Spec = dict[str, tuple[tuple[int, ...], Any]]  # key -> (shape of one step, dtype)
 
-BASE_FIELDS: Spec = {
-    "action": ((), np.int64),
+_STEP_FIELDS: Spec = {
     "reward": ((), np.float32),
     "is_first": ((), np.bool_),
     "is_terminal": ((), np.bool_),
 }
+
+
+def base_fields(actions: ActionSpec) -> Spec:
+    """The fields every step record has: "action" (an index or a vector, by the action space),
+    "reward", "is_first" and "is_terminal"."""
+    return {"action": actions.field, **_STEP_FIELDS}
 
 
 class Replay:

@@ -11,7 +11,8 @@ import pytest
 from cpp_mujoco.ls_imagine.long_term import LSImagineConfig
 from cpp_mujoco.ls_imagine.observer import AffordanceObserver
 from cpp_mujoco.training.config import TrainConfig
-from cpp_mujoco.training.replay import BASE_FIELDS, Replay
+from cpp_mujoco.core.actions import ActionSpec
+from cpp_mujoco.training.replay import Replay, base_fields
 
 SIZE, STEPS = 16, 150
 
@@ -52,7 +53,7 @@ def settings(obs: AffordanceObserver) -> TrainConfig:
 
 def collect(obs: AffordanceObserver, capacity: int = 1000) -> Replay:
     """STEPS steps of one env with episodes of 40 and a reward every 13th step."""
-    replay = Replay({"rgb": ((SIZE, SIZE, 3), np.uint8), **BASE_FIELDS, **obs.fields}, capacity, 1, 8)
+    replay = Replay({"rgb": ((SIZE, SIZE, 3), np.uint8), **base_fields(ActionSpec(False, 12)), **obs.fields}, capacity, 1, 8)
     for t in range(STEPS):
         step = {"rgb": np.zeros((1, SIZE, SIZE, 3), np.uint8), "is_first": np.array([t % 40 == 0]),
                 "reward": np.array([float(t % 13 == 12)], np.float32), "action": np.zeros(1, np.int64),

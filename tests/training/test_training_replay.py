@@ -1,9 +1,10 @@
 import numpy as np
 import pytest
 
-from cpp_mujoco.training.replay import BASE_FIELDS, Replay
+from cpp_mujoco.core.actions import ActionSpec
+from cpp_mujoco.training.replay import Replay, base_fields
 
-SPEC = {"obs": ((2,), np.float32), "episode": ((), np.int64), **BASE_FIELDS}
+SPEC = {"obs": ((2,), np.float32), "episode": ((), np.int64), **base_fields(ActionSpec(False, 12))}
 
 
 def fill(replay, steps, num_envs, ends_every=(5, 7)):

@@ -1,0 +1,375 @@
+"""Our DreamerV3 core against a peer implementation on dm_control pixel tasks, at matched settings.
+
+The peer is sheeprl's DreamerV3, installed from PyPI in the `peer` extra (`pip install -e ".[peer]"`)
+and only called: its `sheeprl` command trains, and its own player (`build_agent`, `make_env`) plays
+the evaluation episodes of its checkpoints. For every task and seed the two trainings run side by
+side, one process per core, one torch thread each:
+
+  ours  `cpp-mujoco train --agent dreamerv3 --task dmc/<domain>-<task> --preset cpu ...`
+        (plain DreamerV3: dmc runs have no LS-Imagine section; continuous actions)
+  peer  `sheeprl exp=dreamer_v3_dmc_walker_walk ...` with the overrides of `peer_overrides`
+
+What is matched (`Matched`): the `cpu` preset's sizes (CNN depth 16, GRU 256, 16x16 latents, MLPs
+2x256), the batch (16 x 32), the train ratio (replayed steps per agent step; sheeprl's
+`replay_ratio` = train_ratio / (16 x 32) gradient steps per policy step), the uniform-random prefill,
+action repeat 2, 64x64 RGB, float32 on the CPU, the REINFORCE actor gradient for continuous actions
+(sheeprl's `objective_mix=1`; its default backpropagates through the dynamics), and the budget.
+Step counts are agent steps (env.step calls) in the arguments and env steps (physics frames, 2 per
+agent step) in the report, as the DreamerV3 papers count them.
+
+Evaluation, the same for both: every `eval_every` agent steps, the mean return of `eval_episodes`
+episodes in the actor's mode (ours: the run's periodic evaluations and its final eval.json; the
+peer: its checkpoints at the same steps, played here), each on its own implementation's DMC env.
+Update time: ours the run's `train/update_s` (the gradient step alone), the peer's the inverse of
+its TensorBoard `Time/sps_train`, both measured in the same side-by-side runs.
+
+    MUJOCO_GL=egl python benchmarks/peer_check.py --tasks cartpole-swingup --seeds 0 \\
+        --root runs/peer_check --out benchmarks/results/peer_check/peer_check
+
+A killed run picks up where it stopped: ours resumes its run directory, the peer its last
+checkpoint (`checkpoint.resume_from`); finished runs are not trained again.
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import json
+import os
+import subprocess
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from report import command_line, write_report  # noqa: E402
+
+from cpp_mujoco.training.envs import EVAL_SEED_BASE  # noqa: E402
+
+IMPLEMENTATIONS = ("ours", "peer")
+
+
+@dataclass(frozen=True)
+class Matched:
+    """The settings both implementations train with."""
+
+    agent_steps: int = 15_000
+    prefill: int = 1_000
+    train_ratio: float = 64.0
+    eval_every: int = 5_000
+    eval_episodes: int = 10
+    action_repeat: int = 2
+    # The `cpu` preset (cpp_mujoco.agent.config.preset("cpu")); `check_ours` asserts they agree.
+    batch_size: int = 16
+    batch_length: int = 32
+    cnn_depth: int = 16
+    deter: int = 256
+    hidden: int = 256
+    stoch: int = 16
+    classes: int = 16
+    units: int = 256
+    layers: int = 2
+
+    @property
+    def replay_ratio(self) -> float:
+        """sheeprl's gradient steps per policy step."""
+        return self.train_ratio / (self.batch_size * self.batch_length)
+
+    def eval_steps(self) -> list[int]:
+        return list(range(self.eval_every, self.agent_steps + 1, self.eval_every))
+
+
+def check_ours(m: Matched) -> None:
+    """The `cpu` preset has the sizes `Matched` gives the peer."""
+    from cpp_mujoco.agent.config import preset
+
+    cfg = preset("cpu")
+    wm, rssm = cfg.world_model, cfg.world_model.rssm
+    ours = (cfg.batch_size, cfg.batch_length, wm.encoder_cnn.depth, rssm.deter, rssm.hidden, rssm.stoch,
+            rssm.classes, wm.encoder_mlp.units, wm.encoder_mlp.layers, cfg.behavior.actor.units, cfg.behavior.actor.layers)
+    peer = (m.batch_size, m.batch_length, m.cnn_depth, m.deter, m.hidden, m.stoch, m.classes, m.units, m.layers,
+            m.units, m.layers)
+    assert ours == peer, f"the cpu preset {ours} no longer matches the peer's settings {peer}"
+
+
+def ours_command(task: str, seed: int, m: Matched, logdir: Path) -> list[str]:
+    return ["cpp-mujoco", "train", "--agent", "dreamerv3", "--task", f"dmc/{task}", "--preset", "cpu",
+            "--seed", str(seed), "--steps", str(m.agent_steps), "--prefill", str(m.prefill),
+            "--train-ratio", str(m.train_ratio), "--eval-every", str(m.eval_every),
+            "--eval-episodes", str(m.eval_episodes), "--checkpoint-every", str(m.eval_every),
+            "--video-every", "0", "--log-every", "500", "--threads", "1", "--no-progress",
+            "--set", f"env.action_repeat={m.action_repeat}", "--set", "agent.precision=float32",
+            "--logdir", str(logdir)]
+
+
+def peer_overrides(task: str, seed: int, m: Matched, logdir: Path) -> list[str]:
+    """sheeprl's hydra overrides: its DMC experiment, re-sized and re-scheduled to `m`."""
+    domain, name = task.split("-", 1)
+    algo = {
+        "total_steps": m.agent_steps, "learning_starts": m.prefill, "replay_ratio": m.replay_ratio,
+        "per_rank_batch_size": m.batch_size, "per_rank_sequence_length": m.batch_length,
+        "dense_units": m.units, "mlp_layers": m.layers,
+        "world_model.encoder.cnn_channels_multiplier": m.cnn_depth,
+        "world_model.recurrent_model.recurrent_state_size": m.deter,
+        "world_model.transition_model.hidden_size": m.hidden,
+        "world_model.representation_model.hidden_size": m.hidden,
+        "world_model.discrete_size": m.classes, "world_model.stochastic_size": m.stoch,
+        "actor.objective_mix": 1, "run_test": False,
+    }
+    return ["exp=dreamer_v3_dmc_walker_walk", f"env.wrapper.domain_name={domain}",
+            f"env.wrapper.task_name={name.replace('-', '_')}", "env.num_envs=1", "env.sync_env=True",
+            f"env.action_repeat={m.action_repeat}", "env.capture_video=False", "fabric.accelerator=cpu",
+            "fabric.precision=32-true", *(f"algo.{k}={v}" for k, v in algo.items()),
+            f"buffer.size={m.agent_steps}", f"checkpoint.every={m.eval_every}", "checkpoint.keep_last=1000",
+            "metric.log_every=500", "model_manager.disabled=True", "num_threads=1", f"seed={seed}",
+            f"log_root={logdir.parent}", f"root_dir={logdir.name}", "run_name=run"]
+
+
+# -- the peer's files ---------------------------------------------------------------------------
+def peer_version_dir(logdir: Path) -> Path | None:
+    found = sorted(glob.glob(str(logdir / "run" / "version_*")))
+    return Path(found[-1]) if found else None
+
+
+def peer_checkpoints(logdir: Path) -> dict[int, Path]:
+    """policy step -> checkpoint file, over every version of the run (a resume starts a new one)."""
+    out = {}
+    for path in glob.glob(str(logdir / "run" / "version_*" / "checkpoint" / "ckpt_*_0.ckpt")):
+        out[int(Path(path).name.split("_")[1])] = Path(path)
+    return dict(sorted(out.items()))
+
+
+def peer_scalars(logdir: Path, tag: str) -> list[tuple[int, float]]:
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    rows = []
+    for path in sorted(glob.glob(str(logdir / "run" / "version_*" / "events.out.tfevents.*"))):
+        acc = EventAccumulator(path, size_guidance={"scalars": 0})
+        acc.Reload()
+        if tag in acc.Tags()["scalars"]:
+            rows += [(e.step, e.value) for e in acc.Scalars(tag)]
+    return rows
+
+
+@dataclass
+class PeerPlayer:
+    """A sheeprl checkpoint's player on sheeprl's own env for the run's task."""
+
+    checkpoint: Path
+
+    def returns(self, seeds: list[int]) -> list[float]:
+        import gymnasium as gym
+        import torch
+        from lightning import Fabric
+        from omegaconf import OmegaConf
+        from sheeprl.algos.dreamer_v3.agent import build_agent
+        from sheeprl.algos.dreamer_v3.utils import prepare_obs
+        from sheeprl.utils.env import make_env
+        from sheeprl.utils.utils import dotdict
+
+        cfg = dotdict(OmegaConf.to_container(OmegaConf.load(self.checkpoint.parents[1] / "config.yaml"), resolve=True))
+        fabric = Fabric(accelerator="cpu", devices=1, precision="32-true")
+        state = torch.load(self.checkpoint, map_location="cpu", weights_only=False)
+        env = make_env(cfg, seeds[0], 0, None, "eval")()
+        space = env.action_space
+        continuous = isinstance(space, gym.spaces.Box)
+        dims = tuple(space.shape) if continuous else (space.n,)
+        *_, player = build_agent(fabric, dims, continuous, cfg, env.observation_space, state["world_model"], state["actor"])
+        player.num_envs = 1
+        out = []
+        with torch.no_grad():
+            for seed in seeds:
+                obs, _ = env.reset(seed=seed)
+                player.init_states()
+                done, total = False, 0.0
+                while not done:
+                    actions = player.get_actions(prepare_obs(fabric, obs, cnn_keys=cfg.algo.cnn_keys.encoder), greedy=True)
+                    act = torch.stack(actions, -1) if continuous else torch.stack([a.argmax(-1) for a in actions], -1)
+                    obs, reward, terminated, truncated, _ = env.step(act.cpu().numpy().reshape(space.shape))
+                    total += float(reward)
+                    done = terminated or truncated
+                out.append(total)
+        env.close()
+        return out
+
+
+# -- one task and seed --------------------------------------------------------------------------
+def ours_done(logdir: Path) -> bool:
+    return (logdir / "eval.json").exists()
+
+
+def peer_done(logdir: Path, m: Matched) -> bool:
+    return m.agent_steps in peer_checkpoints(logdir)
+
+
+def start(cmd: list[str], log: Path) -> subprocess.Popen:
+    env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+    log.parent.mkdir(parents=True, exist_ok=True)
+    print("$", " ".join(cmd), f"> {log}", flush=True)
+    return subprocess.Popen(cmd, stdout=log.open("a"), stderr=subprocess.STDOUT, env=env, cwd=log.parent)
+
+
+def train_pair(task: str, seed: int, m: Matched, root: Path) -> dict[str, float]:
+    """Train both (side by side) unless already done; returns each one's wall-clock seconds."""
+    ours_dir, peer_dir = root / f"{task}-ours-{seed}", root / f"{task}-peer-{seed}"
+    procs, started = {}, time.time()
+    if not ours_done(ours_dir):
+        procs["ours"] = start(ours_command(task, seed, m, ours_dir), root / f"{task}-ours-{seed}.log")
+    if not peer_done(peer_dir, m):
+        cmd = ["sheeprl", *peer_overrides(task, seed, m, peer_dir)]
+        ckpts = peer_checkpoints(peer_dir)
+        if ckpts:  # resume the last checkpoint; sheeprl keeps the run's config in it
+            cmd = ["sheeprl", f"checkpoint.resume_from={list(ckpts.values())[-1]}", *cmd[1:]]
+        procs["peer"] = start(cmd, root / f"{task}-peer-{seed}.log")
+    seconds = {}
+    for name, proc in procs.items():
+        if proc.wait() != 0:
+            raise RuntimeError(f"{name} training of {task} seed {seed} failed (exit {proc.returncode}); "
+                               f"see {root / f'{task}-{name}-{seed}.log'}")
+        seconds[name] = time.time() - started
+    return seconds
+
+
+def ours_curve(logdir: Path) -> dict[int, float]:
+    """agent step -> mean eval return: the periodic evaluations and the final eval.json."""
+    curve = {}
+    for line in (logdir / "metrics.jsonl").read_text().splitlines():
+        row = json.loads(line)
+        if row.get("kind") == "eval":
+            curve[int(row["step"])] = float(row["eval/return"])
+    final = json.loads((logdir / "eval.json").read_text())
+    curve[int(final["env_steps"])] = float(final["return"])
+    return dict(sorted(curve.items()))
+
+
+def ours_update_s(logdir: Path) -> float:
+    """Mean seconds per gradient step, weighted by the updates of each logged window."""
+    total = updates = 0.0
+    last = 0
+    for line in (logdir / "metrics.jsonl").read_text().splitlines():
+        row = json.loads(line)
+        if row.get("kind") == "train" and "train/update_s" in row:
+            n = row["counters/updates"] - last
+            total, updates = total + n * row["train/update_s"], updates + n
+        if row.get("kind") == "train":
+            last = row["counters/updates"]
+    return total / updates if updates else float("nan")
+
+
+def peer_curve(logdir: Path, m: Matched, cache: Path) -> dict[int, float]:
+    """policy step -> mean return of the checkpoint there, played once and cached."""
+    done = json.loads(cache.read_text()) if cache.exists() else {}
+    seeds = [EVAL_SEED_BASE + k for k in range(m.eval_episodes)]
+    for step, path in peer_checkpoints(logdir).items():
+        if step in m.eval_steps() and str(step) not in done:
+            done[str(step)] = PeerPlayer(path).returns(seeds)
+            cache.write_text(json.dumps(done))
+    return {int(k): sum(v) / len(v) for k, v in sorted(done.items(), key=lambda kv: int(kv[0]))}
+
+
+def peer_update_s(logdir: Path) -> float:
+    rates = [v for _, v in peer_scalars(logdir, "Time/sps_train") if v > 0]
+    return len(rates) / sum(rates) if rates else float("nan")   # harmonic mean: each window has equal weight
+
+
+# -- the report ---------------------------------------------------------------------------------
+def markdown(report: dict) -> str:
+    m = report["matched"]
+    lines = [
+        "# DreamerV3: ours against sheeprl's at matched settings",
+        "",
+        f"Made by `{report['command']}` on {report['cpu']}, the two trainings of a task and seed side by side, "
+        "one torch thread each. Sizes: the `cpu` preset (CNN depth 16, GRU 256, 16x16 latents, MLPs 2x256); "
+        f"batch {m['batch_size']}x{m['batch_length']}, train ratio {m['train_ratio']:g} "
+        f"(sheeprl replay_ratio {m['train_ratio'] / (m['batch_size'] * m['batch_length']):g}), prefill "
+        f"{m['prefill']} agent steps, action repeat {m['action_repeat']}, float32, REINFORCE actor gradient. "
+        f"Return: the mean of {m['eval_episodes']} episodes in the actor's mode, held-out seeds.",
+        "",
+        "| task | implementation | seed | " + " | ".join(f"return @ {2 * s // 1000}k env steps" for s in report["eval_steps"])
+        + " | s per update | training wall-clock (min) |",
+        "|---|---|---:|" + "---:|" * len(report["eval_steps"]) + "---:|---:|",
+    ]
+    for r in report["runs"]:
+        cells = [f"{r['returns'].get(str(s), float('nan')):.1f}" for s in report["eval_steps"]]
+        wall = f"{r['wall_s'] / 60:.0f}" if r.get("wall_s") else "-"
+        lines.append(f"| {r['task']} | {r['impl']} | {r['seed']} | " + " | ".join(cells)
+                     + f" | {r['update_s']:.2f} | {wall} |")
+    lines += ["", "| task | update time, peer / ours |", "|---|---:|"]
+    for task, ratio in report["update_ratio"].items():
+        lines.append(f"| {task} | {ratio:.2f}x |")
+    lines += ["", "![returns](returns.png)", ""]
+    return "\n".join(lines)
+
+
+def plot(report: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    tasks = sorted({r["task"] for r in report["runs"]})
+    fig, axes = plt.subplots(1, len(tasks), figsize=(5 * len(tasks), 3.6), squeeze=False)
+    colours = {"ours": "tab:blue", "peer": "tab:orange"}
+    for ax, task in zip(axes[0], tasks):
+        for r in (r for r in report["runs"] if r["task"] == task):
+            steps = sorted(int(s) for s in r["returns"])
+            ax.plot([2 * s for s in steps], [r["returns"][str(s)] for s in steps], marker="o",
+                    color=colours[r["impl"]], linestyle="-" if r["seed"] == 0 else "--",
+                    label=f"{'ours' if r['impl'] == 'ours' else 'sheeprl'} seed {r['seed']}")
+        ax.set_title(f"dmc/{task}")
+        ax.set_xlabel("env steps")
+        ax.set_ylabel(f"return ({report['matched']['eval_episodes']} episodes, mode)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--tasks", nargs="+", default=["cartpole-swingup", "walker-walk"])
+    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1])
+    p.add_argument("--root", default="runs/peer_check", help="where the runs live (reused across invocations)")
+    p.add_argument("--out", default=None, help="write OUT.json, OUT.md and returns.png beside them")
+    defaults = Matched()
+    for name in ("agent_steps", "prefill", "train_ratio", "eval_every", "eval_episodes"):
+        p.add_argument(f"--{name.replace('_', '-')}", type=type(getattr(defaults, name)), default=getattr(defaults, name))
+    args = p.parse_args(argv)
+    m = Matched(agent_steps=args.agent_steps, prefill=args.prefill, train_ratio=args.train_ratio,
+                eval_every=args.eval_every, eval_episodes=args.eval_episodes)
+    check_ours(m)
+    root = Path(args.root).resolve()
+    root.mkdir(parents=True, exist_ok=True)
+    walls_path = root / "wall_s.json"
+    walls = json.loads(walls_path.read_text()) if walls_path.exists() else {}
+    runs = []
+    for task in args.tasks:
+        for seed in args.seeds:
+            for name, s in train_pair(task, seed, m, root).items():
+                walls[f"{task}-{name}-{seed}"] = s
+                walls_path.write_text(json.dumps(walls))
+            ours_dir, peer_dir = root / f"{task}-ours-{seed}", root / f"{task}-peer-{seed}"
+            curves = {"ours": ours_curve(ours_dir), "peer": peer_curve(peer_dir, m, root / f"{task}-peer-{seed}-eval.json")}
+            updates = {"ours": ours_update_s(ours_dir), "peer": peer_update_s(peer_dir)}
+            for impl in IMPLEMENTATIONS:
+                runs.append({"task": task, "impl": impl, "seed": seed, "update_s": updates[impl],
+                             "wall_s": walls.get(f"{task}-{impl}-{seed}"),
+                             "returns": {str(k): v for k, v in curves[impl].items() if k in m.eval_steps()}})
+    ratio = {}
+    for task in args.tasks:
+        mean = {impl: sum(r["update_s"] for r in runs if r["task"] == task and r["impl"] == impl) / len(args.seeds)
+                for impl in IMPLEMENTATIONS}
+        ratio[task] = mean["peer"] / mean["ours"]
+    from training_speed import cpu_name
+
+    report = {"command": command_line("peer_check.py", argv), "cpu": cpu_name(), "matched": asdict(m),
+              "eval_steps": m.eval_steps(), "step_unit": "agent steps (env steps = 2x)",
+              "runs": runs, "update_ratio": ratio}
+    out = write_report(args.out, report, markdown(report))
+    if out is not None:
+        plot(report, out.parent / "returns.png")
+
+
+if __name__ == "__main__":
+    main()
