@@ -273,6 +273,57 @@ def peer_update_s(logdir: Path) -> float:
     return len(rates) / sum(rates) if rates else float("nan")   # harmonic mean: each window has equal weight
 
 
+# -- our env under the peer ------------------------------------------------------------------------
+SMOKE_SIZES = {"dense_units": 64, "mlp_layers": 1, "world_model.encoder.cnn_channels_multiplier": 8,
+               "world_model.recurrent_model.recurrent_state_size": 64, "world_model.transition_model.hidden_size": 64,
+               "world_model.representation_model.hidden_size": 64, "world_model.discrete_size": 8,
+               "world_model.stochastic_size": 8, "per_rank_batch_size": 8, "per_rank_sequence_length": 16}
+
+
+def smoke_overrides(task: str, steps: int, logdir: Path) -> list[str]:
+    """sheeprl's DreamerV3 on a cpp_mujoco task through `gymnasium.make("cpp_mujoco:<id>")` (the
+    module prefix makes gymnasium import our package, which registers the tasks), at small sizes:
+    RGB into the CNN, the inventory vector into the MLP encoder."""
+    algo = {"total_steps": steps, "learning_starts": steps // 2, "replay_ratio": 0.125, "run_test": False,
+            "cnn_keys.encoder": "[rgb]", "mlp_keys.encoder": "[inventory]", **SMOKE_SIZES}
+    return ["exp=dreamer_v3", "env=gym", f"env.id=cpp_mujoco:cpp_mujoco/{task}", "env.num_envs=1",
+            "env.sync_env=True", "env.capture_video=False", "fabric.accelerator=cpu", "fabric.precision=32-true",
+            *(f"algo.{k}={v}" for k, v in algo.items()), f"buffer.size={steps}", f"checkpoint.every={steps}",
+            "metric.log_every=500", "model_manager.disabled=True", "num_threads=1", "seed=0",
+            f"log_root={logdir.parent}", f"root_dir={logdir.name}", "run_name=run"]
+
+
+def smoke(task: str, steps: int, episodes: int, root: Path) -> dict:
+    """Train the peer on `task` for `steps`, then play its last checkpoint for `episodes` episodes."""
+    logdir = root / f"smoke-{task}"
+    started = time.time()
+    if not peer_done(logdir, Matched(agent_steps=steps)):
+        proc = start(["sheeprl", *smoke_overrides(task, steps, logdir)], root / f"smoke-{task}.log")
+        if proc.wait() != 0:
+            raise RuntimeError(f"the peer's smoke run on {task} failed; see {root / f'smoke-{task}.log'}")
+    wall = time.time() - started
+    ckpt = peer_checkpoints(logdir)[steps]
+    returns = PeerPlayer(ckpt).returns([EVAL_SEED_BASE + k for k in range(episodes)])
+    interaction = [v for _, v in peer_scalars(logdir, "Time/sps_env_interaction")]
+    return {"task": f"cpp_mujoco/{task}", "steps": steps, "wall_s": wall, "checkpoint": ckpt.name,
+            "eval_returns": returns, "env_sps": sum(interaction) / len(interaction) if interaction else None,
+            "update_s": peer_update_s(logdir), "sizes": SMOKE_SIZES}
+
+
+def smoke_markdown(report: dict) -> str:
+    r = report["smoke"]
+    return "\n".join([
+        f"# sheeprl's DreamerV3 on {r['task']}", "",
+        f"Made by `{report['command']}` on {report['cpu']}: the peer trained through "
+        f"`gymnasium.make(\"cpp_mujoco:{r['task']}\")` for {r['steps']} steps (half of them uniform-random "
+        f"prefill), at small sizes, then its last checkpoint played {len(r['eval_returns'])} held-out episodes "
+        "in the actor's mode. It shows the env working under a library that is not ours, not learning.", "",
+        "| steps | wall-clock (min) | env steps/s while acting | s per update | eval returns |",
+        "|---:|---:|---:|---:|---|",
+        f"| {r['steps']} | {r['wall_s'] / 60:.1f} | {r['env_sps'] or float('nan'):.1f} | {r['update_s']:.2f} | "
+        f"{', '.join(f'{x:g}' for x in r['eval_returns'])} |", ""])
+
+
 # -- the report ---------------------------------------------------------------------------------
 def markdown(report: dict) -> str:
     m = report["matched"]
@@ -335,7 +386,18 @@ def main(argv: list[str] | None = None) -> None:
     defaults = Matched()
     for name in ("agent_steps", "prefill", "train_ratio", "eval_every", "eval_episodes"):
         p.add_argument(f"--{name.replace('_', '-')}", type=type(getattr(defaults, name)), default=getattr(defaults, name))
+    p.add_argument("--smoke", default=None, metavar="TASK",
+                   help="instead: train the peer on cpp_mujoco/TASK (e.g. ShearSheep-v0) for --smoke-steps")
+    p.add_argument("--smoke-steps", type=int, default=3000)
     args = p.parse_args(argv)
+    from training_speed import cpu_name
+
+    if args.smoke:
+        root = Path(args.root).resolve()
+        report = {"command": command_line("peer_check.py", argv), "cpu": cpu_name(),
+                  "smoke": smoke(args.smoke, args.smoke_steps, 2, root)}
+        write_report(args.out, report, smoke_markdown(report))
+        return
     m = Matched(agent_steps=args.agent_steps, prefill=args.prefill, train_ratio=args.train_ratio,
                 eval_every=args.eval_every, eval_episodes=args.eval_episodes)
     check_ours(m)
@@ -361,8 +423,6 @@ def main(argv: list[str] | None = None) -> None:
         mean = {impl: sum(r["update_s"] for r in runs if r["task"] == task and r["impl"] == impl) / len(args.seeds)
                 for impl in IMPLEMENTATIONS}
         ratio[task] = mean["peer"] / mean["ours"]
-    from training_speed import cpu_name
-
     report = {"command": command_line("peer_check.py", argv), "cpu": cpu_name(), "matched": asdict(m),
               "eval_steps": m.eval_steps(), "step_unit": "agent steps (env steps = 2x)",
               "runs": runs, "update_ratio": ratio}

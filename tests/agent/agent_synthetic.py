@@ -42,15 +42,37 @@ def video_batch(frames: np.ndarray) -> dict[str, np.ndarray]:
 
 class ColourTask:
     """A batch of envs showing one of `n` colours as a uniform image; reward 1 for pressing the
-    action of that colour, then a new random colour. Episodes last `length` steps (truncated)."""
+    action of that colour, then a new random colour. Episodes last `length` steps (truncated).
+
+    With `continuous`, the action is a in [-1, 1]^1 and the reward 1 - |a - target(colour)|, the
+    targets evenly spaced in [-0.6, 0.6] (`TARGET`): uniform random actions earn 0.38 on average
+    with 3 colours, the best single action (0) 0.6, the colour's target 1."""
 
     COLOURS = np.array([[255, 0, 0], [0, 255, 0], [0, 0, 255], [255, 255, 0]], np.uint8)
+    TARGET = 0.6
 
-    def __init__(self, num_envs: int, n: int = 3, size: int = 16, length: int = 10, seed: int = 0):
+    def __init__(self, num_envs: int, n: int = 3, size: int = 16, length: int = 10, seed: int = 0,
+                 continuous: bool = False):
         self.num_envs, self.n, self.size, self.length = num_envs, n, size, length
+        self.continuous = continuous
         self.rng = np.random.default_rng(seed)
         self.observation_space = gym.spaces.Dict({"rgb": gym.spaces.Box(0, 255, (size, size, 3), np.uint8)})
-        self.action_space = gym.spaces.Discrete(n)
+        if continuous:
+            self.action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+            self.targets = np.linspace(-self.TARGET, self.TARGET, n)
+        else:
+            self.action_space = gym.spaces.Discrete(n)
+
+    def noop(self) -> np.ndarray:
+        """The action recorded on an episode's first step."""
+        if self.continuous:
+            return np.zeros((self.num_envs, 1), np.float32)
+        return np.zeros(self.num_envs, np.int64)
+
+    def random_action(self, rng: np.random.Generator) -> np.ndarray:
+        if self.continuous:
+            return rng.uniform(-1.0, 1.0, (self.num_envs, 1)).astype(np.float32)
+        return rng.integers(0, self.n, self.num_envs)
 
     def _obs(self, is_first: bool) -> dict[str, np.ndarray]:
         rgb = np.broadcast_to(self.COLOURS[self.colour][:, None, None], (self.num_envs, self.size, self.size, 3))
@@ -63,7 +85,11 @@ class ColourTask:
 
     def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray, bool]:
         """Returns (next obs, reward, episode over). After the last step the caller resets."""
-        reward = (action == self.colour).astype(np.float32)
+        if self.continuous:
+            action = np.clip(np.asarray(action, np.float64).reshape(self.num_envs), -1.0, 1.0)
+            reward = (1.0 - np.abs(action - self.targets[self.colour])).astype(np.float32)
+        else:
+            reward = (action == self.colour).astype(np.float32)
         self.t += 1
         self.colour = self.rng.integers(0, self.n, self.num_envs)
         return self._obs(False), reward, self.t >= self.length
@@ -74,7 +100,7 @@ class ColourTask:
         chunks = []
         for _ in range(episodes):
             obs = self.reset()
-            rows = {"rgb": [obs["rgb"]], "action": [np.zeros(self.num_envs, np.int64)],
+            rows = {"rgb": [obs["rgb"]], "action": [self.noop()],
                     "reward": [np.zeros(self.num_envs, np.float32)], "is_first": [obs["is_first"]]}
             done = False
             while not done:

@@ -53,6 +53,9 @@ def test_defaults_with_no_flags(capsys):
      ["no shipped 'zoom'-label affordance net for ShearSheep-v0", "HarvestLog-v0"]),
     (["--configs", "stage_mid"], ["run.init_replay=true", "set run.init_from too"]),
     (["--set", "env.action_repeat=2"], ["env.action_repeat is a dm_control setting"]),
+    (["--set", "env.dmc_bins=3"], ["env.dmc_bins is a dm_control setting"]),
+    (["--agent", "dreamerv3", "--task", "dmc/cartpole-swingup", "--set", "env.dmc_bins=1"],
+     ["env.dmc_bins must be >= 2"]),
 ])
 def test_bad_input_lists_valid_choices(capsys, args, expected):
     rc, _, err = run_cli(capsys, "train", *args, "--print-config")
@@ -179,6 +182,18 @@ def test_pacc_modes_configure_the_cognition_stack():
         resolve({"cpp.pacc": "tuned"}, ["debug"])
     with pytest.raises(ValueError, match="has none"):
         resolve({"run.agent": "dreamerv3", "cpp.pacc": "calibrated"}, ["debug"])
+
+
+def test_dmc_bins_is_a_dm_control_setting_of_at_least_two_bins():
+    dmc = {"run.agent": "dreamerv3", "env.task": "dmc/cartpole-swingup"}
+    assert resolve(dmc).env.dmc_bins is None             # continuous actions by default
+    assert resolve({**dmc, "env.dmc_bins": 5}).env.dmc_bins == 5
+    with pytest.raises(ValueError, match="env.dmc_bins is a dm_control setting.*HarvestLog-v0 has Discrete actions"):
+        resolve({"env.dmc_bins": 3}, ["debug"])
+    with pytest.raises(ValueError, match=r"env.dmc_bins must be >= 2 \(or None: continuous actions\), got 1"):
+        resolve({**dmc, "env.dmc_bins": 1})
+    with pytest.raises(ValueError, match="env.dmc_bins must be >= 2"):
+        resolve({**dmc, "env.dmc_bins": 0})
 
 
 def test_spawn_distance_reaches_the_env_and_is_validated():
