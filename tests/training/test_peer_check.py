@@ -1,0 +1,77 @@
+"""benchmarks/peer_check.py: both implementations are told the same settings, and the report reads
+the runs' files right. The peer itself (sheeprl, the `peer` extra) is needed only by the test that
+composes its config."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from training_helpers import cli, load_benchmark
+
+peer_check = load_benchmark("peer_check")
+
+
+def test_our_command_resolves_to_the_matched_settings(tmp_path):
+    m = peer_check.Matched(agent_steps=8000, prefill=500, train_ratio=32.0, eval_every=2000)
+    cmd = peer_check.ours_command("cartpole-swingup", 3, m, tmp_path / "run")
+    assert cmd[:2] == ["cpp-mujoco", "train"]
+    result = cli(cmd[1:] + ["--print-config"])
+    assert result.returncode == 0, result.stderr
+    cfg = json.loads(result.stdout)
+    run, env, agent = cfg["run"], cfg["env"], cfg["agent"]
+    assert (run["agent"], run["seed"], run["steps"], run["prefill"], run["train_ratio"], run["eval_every"]) == \
+        ("dreamerv3", 3, 8000, 500, 32.0, 2000)
+    assert (env["task"], env["action_repeat"], env["dmc_bins"]) == ("dmc/cartpole-swingup", 2, None)
+    assert cfg["ls_imagine"] is None and agent["precision"] == "float32"   # plain DreamerV3, float32 like the peer
+    wm = agent["world_model"]
+    assert (agent["batch_size"], agent["batch_length"], wm["encoder_cnn"]["depth"], wm["rssm"]["deter"],
+            wm["rssm"]["hidden"], wm["rssm"]["stoch"], wm["rssm"]["classes"], wm["encoder_mlp"]["units"],
+            wm["encoder_mlp"]["layers"]) == (m.batch_size, m.batch_length, m.cnn_depth, m.deter, m.hidden,
+                                              m.stoch, m.classes, m.units, m.layers)
+
+
+def overrides(items: list[str]) -> dict[str, str]:
+    return dict(item.split("=", 1) for item in items)
+
+
+def test_peer_overrides_carry_the_same_numbers(tmp_path):
+    m = peer_check.Matched(agent_steps=8000, prefill=500, train_ratio=32.0, eval_every=2000)
+    o = overrides(peer_check.peer_overrides("walker-walk", 1, m, tmp_path / "peer"))
+    assert (o["env.wrapper.domain_name"], o["env.wrapper.task_name"], o["seed"]) == ("walker", "walk", "1")
+    assert float(o["algo.replay_ratio"]) == 32.0 / (16 * 32)     # gradient steps per policy step
+    assert (o["algo.total_steps"], o["algo.learning_starts"], o["checkpoint.every"]) == ("8000", "500", "2000")
+    assert (o["algo.per_rank_batch_size"], o["algo.per_rank_sequence_length"]) == ("16", "32")
+    assert o["algo.world_model.recurrent_model.recurrent_state_size"] == str(m.deter)
+    assert o["algo.actor.objective_mix"] == "1" and o["fabric.precision"] == "32-true"
+    assert o["env.action_repeat"] == "2" and o["num_threads"] == "1"
+
+
+def test_peer_overrides_are_valid_keys_of_the_installed_peer(tmp_path):
+    """Composes sheeprl's own config with the overrides, so a renamed key fails here, not an hour in."""
+    pytest.importorskip("sheeprl")
+    from pathlib import Path
+
+    import sheeprl
+    from hydra import compose, initialize_config_dir
+
+    m = peer_check.Matched()
+    with initialize_config_dir(str(Path(sheeprl.__file__).parent / "configs"), version_base="1.3"):
+        cfg = compose("config", overrides=peer_check.peer_overrides("cartpole-swingup", 0, m, tmp_path / "p"))
+    assert cfg.algo.world_model.discrete_size == m.classes and cfg.algo.world_model.stochastic_size == m.stoch
+    assert cfg.algo.world_model.encoder.cnn_channels_multiplier == m.cnn_depth and cfg.algo.dense_units == m.units
+    assert cfg.env.wrapper.task_name == "swingup" and cfg.algo.replay_ratio == m.replay_ratio
+
+
+def test_our_curve_and_update_time_come_from_the_run_files(tmp_path):
+    rows = [
+        {"step": 500, "kind": "train", "counters/updates": 0},
+        {"step": 1000, "kind": "train", "counters/updates": 10, "train/update_s": 2.0},
+        {"step": 1000, "kind": "eval", "eval/return": 120.0},
+        {"step": 1500, "kind": "train", "counters/updates": 40, "train/update_s": 1.0},
+    ]
+    (tmp_path / "metrics.jsonl").write_text("\n".join(json.dumps(r) for r in rows))
+    (tmp_path / "eval.json").write_text(json.dumps({"env_steps": 1500, "return": 300.0}))
+    assert peer_check.ours_curve(tmp_path) == {1000: 120.0, 1500: 300.0}
+    assert peer_check.ours_update_s(tmp_path) == pytest.approx((10 * 2.0 + 30 * 1.0) / 40)
+    assert peer_check.Matched(agent_steps=10_000, eval_every=2500).eval_steps() == [2500, 5000, 7500, 10_000]
