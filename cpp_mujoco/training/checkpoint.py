@@ -3,9 +3,12 @@
 Layout under `<logdir>/checkpoints/`:
     ckpt-000010000/      one checkpoint (env step in the name)
         state.pt         agent (networks, optimisers), observers, loop counters, RNG states, env seeds
-        replay.npz       the replay's arrays (filled part only)
-        manifest.json    step, config, and size + sha256 of every file; written last
+        replay.json      the replay's index: counters, RNG, and the chunk file of every slot
+        manifest.json    step, config, and size + sha256 of every file and chunk; written last
+    replay/              the replay's compressed chunk files, shared by the checkpoints
+                         (training.replay_files; written before the checkpoint that first needs them)
     latest               name of the newest complete checkpoint
+Checkpoints made before the chunk files hold the whole replay as `replay.npz`; they still load.
 
 Writing goes to a hidden temp directory, every file fsync'ed, the manifest last, then the
 directory is renamed into place (os.replace) and `latest` is replaced atomically. A crash at any
@@ -32,7 +35,9 @@ from typing import Any
 import numpy as np
 import torch
 
-FORMAT = 1
+from cpp_mujoco.training import replay_files
+
+FORMAT = 2   # 1: the replay as one replay.npz per checkpoint; 2: chunk files under replay/
 
 
 class CheckpointError(ValueError):
@@ -84,7 +89,8 @@ def set_rng_state(state: dict[str, Any]) -> None:
 
 def save(root: str | Path, step: int, state: dict[str, Any], replay: dict[str, Any] | None,
          config: dict[str, Any], keep: int = 2) -> Path:
-    """Write checkpoint `step` atomically; returns its directory."""
+    """Write checkpoint `step` atomically; returns its directory. `replay`: the index
+    `ReplayFiles(root / "replay").write(replay)` returned (its chunk files are already on disk)."""
     root = Path(root)
     root.mkdir(parents=True, exist_ok=True)
     name = f"ckpt-{step:09d}"
@@ -96,18 +102,17 @@ def save(root: str | Path, step: int, state: dict[str, Any], replay: dict[str, A
     torch.save(state, buf)
     _write(tmp / "state.pt", buf.getvalue())
     files = ["state.pt"]
+    chunks: dict[str, dict[str, Any]] = {}
     if replay is not None:
-        arrays = {f"data/{k}": v for k, v in replay["data"].items()}
-        arrays.update(pos=replay["pos"], count=replay["count"])
-        meta = {k: v for k, v in replay.items() if k not in ("data", "pos", "count")}
-        arrays["meta"] = np.frombuffer(json.dumps(meta).encode(), np.uint8)
-        with open(tmp / "replay.npz", "wb") as f:
-            np.savez(f, **arrays)
-            f.flush()
-            os.fsync(f.fileno())
-        files.append("replay.npz")
+        _write(tmp / "replay.json", json.dumps(replay).encode())
+        files.append("replay.json")
+        chunks = replay_files.referenced(replay)
+        missing = [n for n in chunks if not (root / replay_files.FOLDER / n).exists()]
+        if missing:
+            raise FileNotFoundError(f"the replay index names chunk files not on disk: {missing[:3]}")
     manifest = {"format": FORMAT, "step": step, "time": time.time(), "config": config,
-                "files": {n: {"size": (tmp / n).stat().st_size, "sha256": _sha256(tmp / n)} for n in files}}
+                "files": {n: {"size": (tmp / n).stat().st_size, "sha256": _sha256(tmp / n)} for n in files},
+                "chunks": chunks}
     _write(tmp / "manifest.json", json.dumps(manifest, indent=1).encode())
     _fsync_dir(tmp)
     final = root / name
@@ -132,6 +137,16 @@ def _prune(root: Path, keep: int, newest: str) -> None:
             shutil.rmtree(root / name, ignore_errors=True)
     for stale in root.glob(".tmp-*"):
         shutil.rmtree(stale, ignore_errors=True)
+    # Chunk files no kept checkpoint references: replaced slots, or a crash's leftovers.
+    used: set[str] = set()
+    for ckpt in list_checkpoints(root):
+        try:
+            used |= set(json.loads((ckpt / "manifest.json").read_text()).get("chunks", {}))
+        except (OSError, ValueError):
+            return   # an unreadable manifest: keep every file rather than guess
+    for f in (root / replay_files.FOLDER).glob("*"):
+        if f.name not in used:
+            f.unlink(missing_ok=True)
 
 
 def verify(path: str | Path) -> dict[str, Any]:
@@ -145,8 +160,10 @@ def verify(path: str | Path) -> dict[str, Any]:
         files = manifest["files"]
     except (ValueError, KeyError) as e:
         raise CheckpointError(f"checkpoint {path} is corrupt: unreadable manifest.json ({e})") from None
-    for name, meta in files.items():
-        f = path / name
+    listed = [(path / name, name, meta) for name, meta in files.items()]
+    listed += [(path.parent / replay_files.FOLDER / name, f"{replay_files.FOLDER}/{name}", meta)
+               for name, meta in manifest.get("chunks", {}).items()]
+    for f, name, meta in listed:
         if not f.exists():
             raise CheckpointError(f"checkpoint {path} is corrupt: {name} is missing")
         if f.stat().st_size != meta["size"]:
@@ -209,7 +226,9 @@ def load(path: str | Path, with_replay: bool = True) -> tuple[dict[str, Any], di
         raise CheckpointError(f"{e}. Refusing to load it; nothing was loaded.{hint}") from None
     state = torch.load(path / "state.pt", map_location="cpu", weights_only=False)
     replay = None
-    if with_replay and "replay.npz" in manifest["files"]:
+    if with_replay and "replay.json" in manifest["files"]:
+        replay = replay_files.read(path.parent / replay_files.FOLDER, replay_files.load_index(path))
+    elif with_replay and "replay.npz" in manifest["files"]:   # a FORMAT 1 checkpoint
         with np.load(path / "replay.npz") as z:
             meta = json.loads(bytes(z["meta"]).decode())
             replay = {"data": {k[5:]: z[k] for k in z.files if k.startswith("data/")},

@@ -15,6 +15,7 @@ import shutil
 from pathlib import Path
 
 from cpp_mujoco.training import checkpoint as ckpt
+from cpp_mujoco.training import replay_files
 from cpp_mujoco.training.logging import truncate_jsonl
 
 
@@ -52,6 +53,11 @@ def fork_run(run: str | Path, dest: str | Path, checkpoint: str | Path | None = 
     root = dest / "checkpoints"
     root.mkdir()
     shutil.copytree(found, root / found.name, copy_function=_link_or_copy)
+    chunks = json.loads((found / "manifest.json").read_text()).get("chunks", {})
+    if chunks:   # the replay's chunk files it references (training.replay_files)
+        (root / replay_files.FOLDER).mkdir()
+        for name in chunks:
+            _link_or_copy(str(found.parent / replay_files.FOLDER / name), str(root / replay_files.FOLDER / name))
     (root / "latest").write_text(found.name)
     return root / found.name
 

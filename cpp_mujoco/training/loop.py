@@ -39,12 +39,14 @@ import torch
 from cpp_mujoco.core.actions import ActionSpec
 from cpp_mujoco.training import agents as agent_registry
 from cpp_mujoco.training import checkpoint as ckpt
+from cpp_mujoco.training import replay_files
 from cpp_mujoco.training.config import TrainConfig, config_diff
 from cpp_mujoco.training.driver import Driver
 from cpp_mujoco.training.envs import eval_seeds, make_task_env, max_steps, train_env_fns
 from cpp_mujoco.training.episodes import write_report
 from cpp_mujoco.training.logging import Logger
 from cpp_mujoco.training.replay import Replay, base_fields
+from cpp_mujoco.training.replay_files import ReplayFiles
 
 COUNTERS = ("env_steps", "updates", "episodes", "successes", "iteration")
 
@@ -196,6 +198,7 @@ class Trainer:
         self.replay = Replay(replay_spec(obs_space, self.driver.actions, self.observers), cfg.replay.capacity,
                              cfg.env.num_envs, self.batch_length, seed=cfg.run.seed,
                              rewarded_fraction=cfg.replay.rewarded_fraction, rewarded_beta=cfg.replay.rewarded_beta)
+        self.replay_files = ReplayFiles(self.logdir / "checkpoints" / replay_files.FOLDER)
         self.resumed_from = self.initialised_from = None
         if not loaded and cfg.run.init_from:
             self.initialised_from = str(self._warm_start(cfg.run.init_from))
@@ -208,6 +211,9 @@ class Trainer:
             self.rng.bit_generator.state = state["loop_rng"]
             if replay_state is not None:
                 self.replay.load_state_dict(replay_state)
+                if "files" in replay_state:   # the replay is those files again: only later changes get written
+                    self.replay_files.adopt(replay_state["files"])
+                    self.replay.dirty[:] = False
             ckpt.set_rng_state(state["rng"])
             self.resumed_from = str(resume)
         self.logger = Logger(self.logdir, cfg.run.steps, self.counters["env_steps"],
@@ -229,7 +235,7 @@ class Trainer:
                  "counters": dict(self.counters), "loop_rng": self.rng.bit_generator.state,
                  "rng": ckpt.rng_state(), "env_episodes": self.driver.episodes_started()}
         return ckpt.save(self.logdir / "checkpoints", self.counters["env_steps"], state,
-                         self.replay.state_dict(), self.cfg.to_dict(), keep=self.cfg.run.keep_checkpoints)
+                         self.replay_files.write(self.replay), self.cfg.to_dict(), keep=self.cfg.run.keep_checkpoints)
 
     # -- evaluation and images ----------------------------------------------------------------
     def evaluate(self, episodes: int) -> dict[str, Any]:

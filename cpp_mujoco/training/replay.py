@@ -34,6 +34,7 @@ import numpy as np
 from cpp_mujoco.core.actions import ActionSpec
 
 MAX_CAPACITY = 1_000_000
+CHUNK_STEPS = 1024   # positions of a stream per file on disk (training.replay_files); `dirty` tracks them
 
 
 @dataclass
@@ -86,6 +87,8 @@ class Replay:
         self.count = np.zeros(num_envs, np.int64)  # valid steps per stream (<= cap)
         self.total = 0                             # steps ever added
         self.rng = np.random.default_rng(seed)
+        # (stream, slot of CHUNK_STEPS positions) changed since the last write to disk.
+        self.dirty = np.ones((num_envs, -(-self.cap // CHUNK_STEPS)), bool)
 
     def __len__(self) -> int:
         return int(self.count.sum())
@@ -100,6 +103,7 @@ class Replay:
         envs = np.arange(self.num_envs)
         for k, arr in self.data.items():
             arr[envs, self.pos] = step[k]
+        self.dirty[envs, self.pos // CHUNK_STEPS] = True
         index = envs * self.cap + self.pos
         self.pos = (self.pos + 1) % self.cap
         self.count = np.minimum(self.count + 1, self.cap)
@@ -110,6 +114,7 @@ class Replay:
         """Overwrite `key` at flat indices returned by `add` (labels resolved later)."""
         index = np.asarray(index)
         self.data[key][index // self.cap, index % self.cap] = value
+        self.dirty[index // self.cap, (index % self.cap) // CHUNK_STEPS] = True
 
     def stream(self, env: int, length: int | None = None) -> np.ndarray:
         """Positions of env's newest `length` steps (default: all valid ones) in the order they
@@ -205,6 +210,7 @@ class Replay:
             self.pos[env] = (self.pos[env] + len(src)) % self.cap
             self.count[env] = min(self.count[env] + len(src), self.cap)
             added += len(src)
+        self.dirty[:] = True
         self.total += added
         return added
 
@@ -219,3 +225,4 @@ class Replay:
         self.count[:] = state["count"]
         self.total = int(state["total"])
         self.rng.bit_generator.state = state["rng"]
+        self.dirty[:] = True
