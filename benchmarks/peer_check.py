@@ -20,7 +20,7 @@ agent step) in the report, as the DreamerV3 papers count them.
 Evaluation, the same for both: every `eval_every` agent steps, the mean return of `eval_episodes`
 episodes in the actor's mode (ours: the run's periodic evaluations and its final eval.json; the
 peer: its checkpoints at the same steps, played here), each on its own implementation's DMC env.
-Update time: ours the run's `train/update_s` (the gradient step alone), the peer's the inverse of
+Update time: ours the run's `perf/update_s` (the gradient step alone), the peer's the inverse of
 its TensorBoard `Time/sps_train`, both measured in the same side-by-side runs.
 
     MUJOCO_GL=egl python benchmarks/peer_check.py --tasks cartpole-swingup --seeds 0 \\
@@ -249,9 +249,11 @@ def ours_update_s(logdir: Path) -> float:
     last = 0
     for line in (logdir / "metrics.jsonl").read_text().splitlines():
         row = json.loads(line)
-        if row.get("kind") == "train" and "train/update_s" in row:
+        # perf/update_s; train/update_s in runs made before it moved to the wall-clock namespace (a305a45)
+        seconds = row.get("perf/update_s", row.get("train/update_s"))
+        if row.get("kind") == "train" and seconds is not None:
             n = row["counters/updates"] - last
-            total, updates = total + n * row["train/update_s"], updates + n
+            total, updates = total + n * seconds, updates + n
         if row.get("kind") == "train":
             last = row["counters/updates"]
     return total / updates if updates else float("nan")

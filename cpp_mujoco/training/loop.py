@@ -291,6 +291,7 @@ class Trainer:
             hook.on_step(self, step, info, None)
         state, agent_info = None, None
         train_metrics: dict[str, list[float]] = {}
+        update_seconds: list[float] = []
         episode_rows: list[dict[str, float]] = []
         per_update = self.batch_size * self.batch_length
         last_ckpt_step = -1
@@ -327,7 +328,7 @@ class Trainer:
                     started = time.perf_counter()
                     metrics = self.agent.train(batch)
                     # The gradient step alone, sampling excluded (sheeprl's Time/sps_train measures the same).
-                    metrics["update_s"] = time.perf_counter() - started
+                    update_seconds.append(time.perf_counter() - started)
                     c["updates"] += 1
                     for k, v in metrics.items():
                         train_metrics.setdefault(k, []).append(v)
@@ -336,13 +337,15 @@ class Trainer:
                 row = {f"train/{k}": float(np.mean(v)) for k, v in train_metrics.items()}
                 if episode_rows:
                     row.update({k: float(np.mean([r[k] for r in episode_rows])) for k in episode_rows[0]})
+                if update_seconds:
+                    row["perf/update_s"] = float(np.mean(update_seconds))
                 row.update({"perf/env_sps": rates["env_sps"], "perf/updates_per_s": rates["updates_per_s"],
                             "counters/updates": c["updates"], "counters/episodes": c["episodes"],
                             "counters/replay_steps": len(self.replay)})
                 for o in self.observers:
                     row.update(o.metrics())
                 self.logger.write(now, row)
-                train_metrics, episode_rows = {}, []
+                train_metrics, episode_rows, update_seconds = {}, [], []
             if _due(cfg.run.video_every, now, before):
                 self.open_loop_png()
             if _due(cfg.run.eval_every, now, before) and now < cfg.run.steps:

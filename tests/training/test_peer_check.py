@@ -66,7 +66,7 @@ def test_peer_overrides_are_valid_keys_of_the_installed_peer(tmp_path):
 def test_our_curve_and_update_time_come_from_the_run_files(tmp_path):
     rows = [
         {"step": 500, "kind": "train", "counters/updates": 0},
-        {"step": 1000, "kind": "train", "counters/updates": 10, "train/update_s": 2.0},
+        {"step": 1000, "kind": "train", "counters/updates": 10, "perf/update_s": 2.0},
         {"step": 1000, "kind": "eval", "eval/return": 120.0},
         {"step": 1500, "kind": "train", "counters/updates": 40, "train/update_s": 1.0},
     ]
