@@ -339,6 +339,8 @@ class Trainer:
                     row.update({k: float(np.mean([r[k] for r in episode_rows])) for k in episode_rows[0]})
                 if update_seconds:
                     row["perf/update_s"] = float(np.mean(update_seconds))
+                if self.agent.device.type == "cuda":
+                    row["perf/cuda_max_memory_gb"] = torch.cuda.max_memory_allocated(self.agent.device) / 2 ** 30
                 row.update({"perf/env_sps": rates["env_sps"], "perf/updates_per_s": rates["updates_per_s"],
                             "counters/updates": c["updates"], "counters/episodes": c["episodes"],
                             "counters/replay_steps": len(self.replay)})
