@@ -127,11 +127,6 @@ def peer_overrides(task: str, seed: int, m: Matched, logdir: Path) -> list[str]:
 
 
 # -- the peer's files ---------------------------------------------------------------------------
-def peer_version_dir(logdir: Path) -> Path | None:
-    found = sorted(glob.glob(str(logdir / "run" / "version_*")))
-    return Path(found[-1]) if found else None
-
-
 def peer_checkpoints(logdir: Path) -> dict[int, Path]:
     """policy step -> checkpoint file, over every version of the run (a resume starts a new one)."""
     out = {}

@@ -20,12 +20,11 @@ import io
 import json
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
-if TYPE_CHECKING:
-    from cpp_mujoco.training.replay import Replay
+from cpp_mujoco.training.replay import CHUNK_STEPS, Replay
 
 FOLDER = "replay"   # beside the checkpoint directories, under <logdir>/checkpoints/
 
@@ -56,8 +55,6 @@ class ReplayFiles:
     def write(self, replay: Replay) -> dict[str, Any]:
         """Write the dirty slots' files, clear `replay.dirty`, and return the index of the whole
         replay (JSON-able): its counters, RNG state and one entry per filled slot."""
-        from cpp_mujoco.training.replay import CHUNK_STEPS
-
         self.root.mkdir(parents=True, exist_ok=True)
         filled = int(replay.count.max())
         for env in range(replay.num_envs):
@@ -72,8 +69,6 @@ class ReplayFiles:
                 "rng": replay.rng.bit_generator.state}
 
     def _write_slot(self, replay: Replay, env: int, slot: int, filled: int) -> dict[str, Any]:
-        from cpp_mujoco.training.replay import CHUNK_STEPS
-
         rows = slice(slot * CHUNK_STEPS, min((slot + 1) * CHUNK_STEPS, filled))
         buf = io.BytesIO()
         np.savez_compressed(buf, **{k: arr[env, rows] for k, arr in replay.data.items()})
