@@ -9,8 +9,9 @@ side, one process per core, one torch thread each:
         (plain DreamerV3: dmc runs have no LS-Imagine section; continuous actions)
   peer  `sheeprl exp=dreamer_v3_dmc_walker_walk ...` with the overrides of `peer_overrides`
 
-What is matched (`Matched`): the `cpu` preset's sizes (CNN depth 16, GRU 256, 16x16 latents, MLPs
-2x256), the batch (16 x 32), the train ratio (replayed steps per agent step; sheeprl's
+What is matched (`Matched`): the network sizes and the batch of one of our agent presets
+(`--sizes`: `cpu`, CNN depth 16, GRU 256, 16x16 latents, MLPs 2x256; `small`, the same at half
+width; both batch 16 x 32), the train ratio (replayed steps per agent step; sheeprl's
 `replay_ratio` = train_ratio / (16 x 32) gradient steps per policy step), the uniform-random prefill,
 action repeat 2, 64x64 RGB, float32 on the CPU, the REINFORCE actor gradient for continuous actions
 (sheeprl's `objective_mix=1`; its default backpropagates through the dynamics), and the budget.
@@ -45,6 +46,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from report import command_line, write_report  # noqa: E402
 
+from cpp_mujoco.agent.config import PRESETS  # noqa: E402
 from cpp_mujoco.training.envs import EVAL_SEED_BASE  # noqa: E402
 
 IMPLEMENTATIONS = ("ours", "peer")
@@ -52,7 +54,8 @@ IMPLEMENTATIONS = ("ours", "peer")
 
 @dataclass(frozen=True)
 class Matched:
-    """The settings both implementations train with."""
+    """The settings both implementations train with. The network sizes and the batch are those of
+    our agent preset `sizes` (`cpp_mujoco.agent.config.preset`), handed to the peer as numbers."""
 
     agent_steps: int = 15_000
     prefill: int = 1_000
@@ -60,41 +63,42 @@ class Matched:
     eval_every: int = 5_000
     eval_episodes: int = 10
     action_repeat: int = 2
-    # The `cpu` preset (cpp_mujoco.agent.config.preset("cpu")); `check_ours` asserts they agree.
-    batch_size: int = 16
-    batch_length: int = 32
-    cnn_depth: int = 16
-    deter: int = 256
-    hidden: int = 256
-    stoch: int = 16
-    classes: int = 16
-    units: int = 256
-    layers: int = 2
+    sizes: str = "cpu"
+
+    def __post_init__(self) -> None:
+        cfg = self._preset()
+        mlps = {cfg.world_model.encoder_mlp, cfg.world_model.decoder_mlp, cfg.behavior.actor, cfg.behavior.critic,
+                *(h.mlp for h in cfg.world_model.heads)}
+        # sheeprl has one `dense_units` x `mlp_layers` for all of them, and one CNN multiplier
+        assert len(mlps) == 1 and cfg.world_model.encoder_cnn.depth == cfg.world_model.decoder_cnn.depth, \
+            f"preset {self.sizes!r} has sizes the peer cannot be given"
+
+    def _preset(self):
+        from cpp_mujoco.agent.config import preset
+
+        return preset(self.sizes)
+
+    @property
+    def net(self) -> dict[str, int]:
+        cfg = self._preset()
+        wm, rssm = cfg.world_model, cfg.world_model.rssm
+        return {"batch_size": cfg.batch_size, "batch_length": cfg.batch_length, "cnn_depth": wm.encoder_cnn.depth,
+                "deter": rssm.deter, "hidden": rssm.hidden, "stoch": rssm.stoch, "classes": rssm.classes,
+                "units": cfg.behavior.actor.units, "layers": cfg.behavior.actor.layers}
 
     @property
     def replay_ratio(self) -> float:
         """sheeprl's gradient steps per policy step."""
-        return self.train_ratio / (self.batch_size * self.batch_length)
+        n = self.net
+        return self.train_ratio / (n["batch_size"] * n["batch_length"])
 
     def eval_steps(self) -> list[int]:
         return list(range(self.eval_every, self.agent_steps + 1, self.eval_every))
 
 
-def check_ours(m: Matched) -> None:
-    """The `cpu` preset has the sizes `Matched` gives the peer."""
-    from cpp_mujoco.agent.config import preset
-
-    cfg = preset("cpu")
-    wm, rssm = cfg.world_model, cfg.world_model.rssm
-    ours = (cfg.batch_size, cfg.batch_length, wm.encoder_cnn.depth, rssm.deter, rssm.hidden, rssm.stoch,
-            rssm.classes, wm.encoder_mlp.units, wm.encoder_mlp.layers, cfg.behavior.actor.units, cfg.behavior.actor.layers)
-    peer = (m.batch_size, m.batch_length, m.cnn_depth, m.deter, m.hidden, m.stoch, m.classes, m.units, m.layers,
-            m.units, m.layers)
-    assert ours == peer, f"the cpu preset {ours} no longer matches the peer's settings {peer}"
-
-
 def ours_command(task: str, seed: int, m: Matched, logdir: Path) -> list[str]:
     return ["cpp-mujoco", "train", "--agent", "dreamerv3", "--task", f"dmc/{task}", "--preset", "cpu",
+            "--set", f"agent.preset={m.sizes}",
             "--seed", str(seed), "--steps", str(m.agent_steps), "--prefill", str(m.prefill),
             "--train-ratio", str(m.train_ratio), "--eval-every", str(m.eval_every),
             "--eval-episodes", str(m.eval_episodes), "--checkpoint-every", str(m.eval_every),
@@ -106,15 +110,16 @@ def ours_command(task: str, seed: int, m: Matched, logdir: Path) -> list[str]:
 def peer_overrides(task: str, seed: int, m: Matched, logdir: Path) -> list[str]:
     """sheeprl's hydra overrides: its DMC experiment, re-sized and re-scheduled to `m`."""
     domain, name = task.split("-", 1)
+    n = m.net
     algo = {
         "total_steps": m.agent_steps, "learning_starts": m.prefill, "replay_ratio": m.replay_ratio,
-        "per_rank_batch_size": m.batch_size, "per_rank_sequence_length": m.batch_length,
-        "dense_units": m.units, "mlp_layers": m.layers,
-        "world_model.encoder.cnn_channels_multiplier": m.cnn_depth,
-        "world_model.recurrent_model.recurrent_state_size": m.deter,
-        "world_model.transition_model.hidden_size": m.hidden,
-        "world_model.representation_model.hidden_size": m.hidden,
-        "world_model.discrete_size": m.classes, "world_model.stochastic_size": m.stoch,
+        "per_rank_batch_size": n["batch_size"], "per_rank_sequence_length": n["batch_length"],
+        "dense_units": n["units"], "mlp_layers": n["layers"],
+        "world_model.encoder.cnn_channels_multiplier": n["cnn_depth"],
+        "world_model.recurrent_model.recurrent_state_size": n["deter"],
+        "world_model.transition_model.hidden_size": n["hidden"],
+        "world_model.representation_model.hidden_size": n["hidden"],
+        "world_model.discrete_size": n["classes"], "world_model.stochastic_size": n["stoch"],
         "actor.objective_mix": 1, "run_test": False,
     }
     return ["exp=dreamer_v3_dmc_walker_walk", f"env.wrapper.domain_name={domain}",
@@ -323,14 +328,15 @@ def smoke_markdown(report: dict) -> str:
 
 # -- the report ---------------------------------------------------------------------------------
 def markdown(report: dict) -> str:
-    m = report["matched"]
+    m, n = report["matched"], report["net"]
     lines = [
         "# DreamerV3: ours against sheeprl's at matched settings",
         "",
         f"Made by `{report['command']}` on {report['cpu']}, the two trainings of a task and seed side by side, "
-        "one torch thread each. Sizes: the `cpu` preset (CNN depth 16, GRU 256, 16x16 latents, MLPs 2x256); "
-        f"batch {m['batch_size']}x{m['batch_length']}, train ratio {m['train_ratio']:g} "
-        f"(sheeprl replay_ratio {m['train_ratio'] / (m['batch_size'] * m['batch_length']):g}), prefill "
+        f"one torch thread each. Sizes: our `{m['sizes']}` preset (CNN depth {n['cnn_depth']}, GRU {n['deter']}, "
+        f"{n['stoch']}x{n['classes']} latents, MLPs {n['layers']}x{n['units']}); "
+        f"batch {n['batch_size']}x{n['batch_length']}, train ratio {m['train_ratio']:g} "
+        f"(sheeprl replay_ratio {report['replay_ratio']:g}), prefill "
         f"{m['prefill']} agent steps, action repeat {m['action_repeat']}, float32, REINFORCE actor gradient. "
         f"Return: the mean of {m['eval_episodes']} episodes in the actor's mode, held-out seeds.",
         "",
@@ -346,7 +352,7 @@ def markdown(report: dict) -> str:
     lines += ["", "| task | update time, peer / ours |", "|---|---:|"]
     for task, ratio in report["update_ratio"].items():
         lines.append(f"| {task} | {ratio:.2f}x |")
-    lines += ["", "![returns](returns.png)", ""]
+    lines += ["", f"![returns]({report['plot']})", ""]
     return "\n".join(lines)
 
 
@@ -379,10 +385,12 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--tasks", nargs="+", default=["cartpole-swingup", "walker-walk"])
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1])
     p.add_argument("--root", default="runs/peer_check", help="where the runs live (reused across invocations)")
-    p.add_argument("--out", default=None, help="write OUT.json, OUT.md and returns.png beside them")
+    p.add_argument("--out", default=None, help="write OUT.json, OUT.md and OUT.png")
     defaults = Matched()
     for name in ("agent_steps", "prefill", "train_ratio", "eval_every", "eval_episodes"):
         p.add_argument(f"--{name.replace('_', '-')}", type=type(getattr(defaults, name)), default=getattr(defaults, name))
+    p.add_argument("--sizes", default=defaults.sizes, choices=PRESETS,
+                   help="the agent preset whose network sizes and batch both implementations get")
     p.add_argument("--smoke", default=None, metavar="TASK",
                    help="instead: train the peer on cpp_mujoco/TASK (e.g. ShearSheep-v0) for --smoke-steps")
     p.add_argument("--smoke-steps", type=int, default=3000)
@@ -396,8 +404,7 @@ def main(argv: list[str] | None = None) -> None:
         write_report(args.out, report, smoke_markdown(report))
         return
     m = Matched(agent_steps=args.agent_steps, prefill=args.prefill, train_ratio=args.train_ratio,
-                eval_every=args.eval_every, eval_episodes=args.eval_episodes)
-    check_ours(m)
+                eval_every=args.eval_every, eval_episodes=args.eval_episodes, sizes=args.sizes)
     root = Path(args.root).resolve()
     root.mkdir(parents=True, exist_ok=True)
     walls_path = root / "wall_s.json"
@@ -421,11 +428,13 @@ def main(argv: list[str] | None = None) -> None:
                 for impl in IMPLEMENTATIONS}
         ratio[task] = mean["peer"] / mean["ours"]
     report = {"command": command_line("peer_check.py", argv), "cpu": cpu_name(), "matched": asdict(m),
+              "net": m.net, "replay_ratio": m.replay_ratio,
               "eval_steps": m.eval_steps(), "step_unit": "agent steps (env steps = 2x)",
               "runs": runs, "update_ratio": ratio}
+    report["plot"] = f"{Path(args.out).name}.png" if args.out else None
     out = write_report(args.out, report, markdown(report))
     if out is not None:
-        plot(report, out.parent / "returns.png")
+        plot(report, out.with_suffix(".png"))
 
 
 if __name__ == "__main__":

@@ -190,7 +190,7 @@ def _make(name: str, depth: int, deter: int, hidden: int, stoch: int, classes: i
     )
 
 
-PRESETS = ("debug", "cpu", "paper")
+PRESETS = ("debug", "small", "cpu", "paper")
 
 
 def preset(name: str) -> AgentConfig:
@@ -199,6 +199,11 @@ def preset(name: str) -> AgentConfig:
         # float32 everywhere: tiny matmuls gain nothing from bfloat16, and tests compare numbers.
         return _make("debug", precision="float32", depth=8, deter=64, hidden=64, stoch=8, classes=8, mlp=MLPConfig(1, 64),
                      batch_size=4, batch_length=16)
+    if name == "small":
+        # `cpu` at half width, for many more updates per hour: 0.92 s per update against 2.07 s on
+        # one EPYC core (benchmarks/peer_check.py trains dm_control at it; docs/results.md).
+        return _make("small", depth=8, deter=128, hidden=128, stoch=16, classes=16, mlp=MLPConfig(2, 128),
+                     batch_size=16, batch_length=32)
     if name == "cpu":
         # Sized by benchmarks/training_profile.py: with deter 512 / 32x16 latents, imagination and
         # the critic over B*T*(H+1) states took half of all training time on a 2-core CPU.

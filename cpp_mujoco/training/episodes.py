@@ -129,6 +129,7 @@ def run_episodes(agent, env_fn: Callable[[], gym.Env], seeds: list[int], paralle
                                 f"sps={steps_played / max(time.time() - t0, 1e-9):.0f}", refresh=False)
             bar.update(0)
     if bar is not None:
+        bar.refresh()   # the final figures, even when the whole evaluation took less than mininterval
         bar.close()
     if own:
         for env in envs:

@@ -220,7 +220,7 @@ def test_extension_points_cond_extra_actions_masked_heads():
 
 def test_parameter_counts_per_preset():
     counts = {name: parameter_counts(name) for name in PRESETS}
-    assert counts["debug"]["total"] < counts["cpu"]["total"] < counts["paper"]["total"]
+    assert counts["debug"]["total"] < counts["small"]["total"] < counts["cpu"]["total"] < counts["paper"]["total"]
     paper = counts["paper"]
     assert paper["total"] == paper["world_model"] + paper["actor"] + paper["critic"]
     assert 1.5e8 < paper["total"] < 3e8  # DreamerV3 ~200M (XL-like) sizes

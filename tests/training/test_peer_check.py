@@ -12,8 +12,9 @@ from training_helpers import cli, load_benchmark
 peer_check = load_benchmark("peer_check")
 
 
-def test_our_command_resolves_to_the_matched_settings(tmp_path):
-    m = peer_check.Matched(agent_steps=8000, prefill=500, train_ratio=32.0, eval_every=2000)
+@pytest.mark.parametrize("sizes,expected", [("cpu", (16, 256)), ("small", (8, 128))])
+def test_our_command_resolves_to_the_matched_settings(tmp_path, sizes, expected):
+    m = peer_check.Matched(agent_steps=8000, prefill=500, train_ratio=32.0, eval_every=2000, sizes=sizes)
     cmd = peer_check.ours_command("cartpole-swingup", 3, m, tmp_path / "run")
     assert cmd[:2] == ["cpp-mujoco", "train"]
     result = cli(cmd[1:] + ["--print-config"])
@@ -24,11 +25,12 @@ def test_our_command_resolves_to_the_matched_settings(tmp_path):
         ("dreamerv3", 3, 8000, 500, 32.0, 2000)
     assert (env["task"], env["action_repeat"], env["dmc_bins"]) == ("dmc/cartpole-swingup", 2, None)
     assert cfg["ls_imagine"] is None and agent["precision"] == "float32"   # plain DreamerV3, float32 like the peer
-    wm = agent["world_model"]
+    wm, n = agent["world_model"], m.net
     assert (agent["batch_size"], agent["batch_length"], wm["encoder_cnn"]["depth"], wm["rssm"]["deter"],
             wm["rssm"]["hidden"], wm["rssm"]["stoch"], wm["rssm"]["classes"], wm["encoder_mlp"]["units"],
-            wm["encoder_mlp"]["layers"]) == (m.batch_size, m.batch_length, m.cnn_depth, m.deter, m.hidden,
-                                              m.stoch, m.classes, m.units, m.layers)
+            wm["encoder_mlp"]["layers"]) == (n["batch_size"], n["batch_length"], n["cnn_depth"], n["deter"], n["hidden"],
+                                              n["stoch"], n["classes"], n["units"], n["layers"])
+    assert (agent["preset"], n["cnn_depth"], n["units"]) == (sizes, *expected)
 
 
 def overrides(items: list[str]) -> dict[str, str]:
@@ -42,7 +44,7 @@ def test_peer_overrides_carry_the_same_numbers(tmp_path):
     assert float(o["algo.replay_ratio"]) == 32.0 / (16 * 32)     # gradient steps per policy step
     assert (o["algo.total_steps"], o["algo.learning_starts"], o["checkpoint.every"]) == ("8000", "500", "2000")
     assert (o["algo.per_rank_batch_size"], o["algo.per_rank_sequence_length"]) == ("16", "32")
-    assert o["algo.world_model.recurrent_model.recurrent_state_size"] == str(m.deter)
+    assert o["algo.world_model.recurrent_model.recurrent_state_size"] == str(m.net["deter"])
     assert o["algo.actor.objective_mix"] == "1" and o["fabric.precision"] == "32-true"
     assert o["env.action_repeat"] == "2" and o["num_threads"] == "1"
 
@@ -55,11 +57,12 @@ def test_peer_overrides_are_valid_keys_of_the_installed_peer(tmp_path):
     import sheeprl
     from hydra import compose, initialize_config_dir
 
-    m = peer_check.Matched()
+    m = peer_check.Matched(sizes="small")
     with initialize_config_dir(str(Path(sheeprl.__file__).parent / "configs"), version_base="1.3"):
         cfg = compose("config", overrides=peer_check.peer_overrides("cartpole-swingup", 0, m, tmp_path / "p"))
-    assert cfg.algo.world_model.discrete_size == m.classes and cfg.algo.world_model.stochastic_size == m.stoch
-    assert cfg.algo.world_model.encoder.cnn_channels_multiplier == m.cnn_depth and cfg.algo.dense_units == m.units
+    n = m.net
+    assert cfg.algo.world_model.discrete_size == n["classes"] and cfg.algo.world_model.stochastic_size == n["stoch"]
+    assert cfg.algo.world_model.encoder.cnn_channels_multiplier == n["cnn_depth"] and cfg.algo.dense_units == n["units"]
     assert cfg.env.wrapper.task_name == "swingup" and cfg.algo.replay_ratio == m.replay_ratio
 
 
