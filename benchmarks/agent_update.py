@@ -11,6 +11,9 @@ inventory (8,), Discrete(12), batch batch_size x batch_length of the preset, wit
 each agent trains on (ls_imagine: affordance map, zoomed pair, jump labels on 30 % of the steps;
 cpp: also φ, the memory context and θ). `--agents` defaults to dreamerv3, the core. The first
 `warmup` updates (which include compilation) are timed separately from the next `updates`.
+Against the floor: the update's GFLOP (matmuls and convolutions, forward and backward, counted by
+torch.utils.flop_counter) over the GFLOP/s of a 1024x1024 matmul in the same process, precision
+and threads; `s / floor` is the update time over that ideal (1.0 would be a dense GEMM's speed).
 Prints the table; `--out DIR` writes DIR/<name>.json and DIR/<name>.md (the committed ones:
 benchmarks/results).
 """
@@ -69,6 +72,43 @@ def make_batch(agent_name: str, agent, b: int, t: int, rng) -> dict:
     return batch
 
 
+def gemm_floor(precision: str, n: int = 1024, reps: int = 10) -> float:
+    """GFLOP/s of an n x n matmul in `precision`: what dense work reaches on this CPU."""
+    import torch
+
+    dtype = torch.bfloat16 if precision == "bfloat16" else torch.float32
+    a, b = torch.randn(n, n, dtype=dtype), torch.randn(n, n, dtype=dtype)
+    a @ b
+    best = float("inf")
+    for _ in range(reps):
+        start = time.perf_counter()
+        a @ b
+        best = min(best, time.perf_counter() - start)
+    return 2 * n ** 3 / best / 1e9
+
+
+def update_gflop(agent, batch) -> float:
+    """Matmul and convolution GFLOP of one update, forward and backward: torch's own FLOP formulas
+    (flop_registry) applied to every op dispatched. FlopCounterMode itself cannot be used: its
+    module tracker fails on modules called under no_grad inside a graph."""
+    from torch.utils._python_dispatch import TorchDispatchMode
+    from torch.utils.flop_counter import flop_registry
+
+    class Count(TorchDispatchMode):
+        flops = 0
+
+        def __torch_dispatch__(self, func, types, args=(), kwargs=None):
+            out = func(*args, **(kwargs or {}))
+            formula = flop_registry.get(func._overloadpacket)
+            if formula is not None:
+                self.flops += formula(*args, **(kwargs or {}), out_val=out)
+            return out
+
+    with Count() as counter:
+        agent.train(batch)
+    return counter.flops / 1e9
+
+
 def run_case(preset_name: str, compile_: bool, precision: str, warmup: int, updates: int, threads: int,
              agent_name: str = "dreamerv3") -> dict:
     import dataclasses
@@ -96,7 +136,11 @@ def run_case(preset_name: str, compile_: bool, precision: str, warmup: int, upda
         start = time.perf_counter()
         agent.train(batch)
         times.append(time.perf_counter() - start)
-    return {"warmup_updates": warmup, "warmup_s": warm_s, "updates": updates, "s_per_update": sum(times) / len(times),
+    floor = {}
+    if not compile_:   # the count is the same compiled or not; the counter does not trace compiled graphs
+        floor = {"gflop": update_gflop(agent, batch), "floor_gflop_s": gemm_floor(precision)}
+        floor["s_over_floor"] = (sum(times) / len(times)) / (floor["gflop"] / floor["floor_gflop_s"])
+    return {**floor, "warmup_updates": warmup, "warmup_s": warm_s, "updates": updates, "s_per_update": sum(times) / len(times),
             "min_s": min(times), "batch": f"{b}x{t}", "ac_cond_dim": int(agent.config.behavior.cond_dim),
             "peak_rss_gib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20}
 
@@ -153,17 +197,19 @@ def main() -> None:
              "64x64 data; warm-up updates (which include torch.compile's compilation) are excluded.",
              "The machine is shared: the 1-minute load average before/after each case is shown (2 cores;",
              "a load above 2 means other processes competed for the CPU and slowed the case down).", "",
-             "| agent | preset | compile | precision | batch | ac_cond dims | s / update | min s | warm-up (updates, s) | peak RSS GiB | load | note |",
-             "|---|---|---|---|---|---:|---:|---:|---|---:|---|---|"]
+             "| agent | preset | compile | precision | batch | ac_cond dims | s / update | min s | GFLOP | floor GFLOP/s | s / floor | warm-up (updates, s) | peak RSS GiB | load | note |",
+             "|---|---|---|---|---|---:|---:|---:|---:|---:|---:|---|---:|---|---|"]
     for r in results:
         load = f"{r['load_before']:.1f} / {r['load_after']:.1f}"
         head = f"| {r['agent']} | {r['preset']} | {r['compile']} | {r['precision']} |"
         if "error" in r:
             note = r["error"].replace("\n", " ").replace("|", "/")[-300:]
-            lines.append(f"{head} | | | | | | {load} | failed: {note} |")
+            lines.append(f"{head} | | | | | | | | | {load} | failed: {note} |")
         else:
+            floor = (f"{r['gflop']:.1f} | {r['floor_gflop_s']:.0f} | {r['s_over_floor']:.1f}x" if "gflop" in r
+                     else "| |")
             lines.append(f"{head} {r['batch']} | {r['ac_cond_dim']} | {r['s_per_update']:.2f} | "
-                         f"{r['min_s']:.2f} | {r['warmup_updates']}, {r['warmup_s']:.1f} | "
+                         f"{r['min_s']:.2f} | {floor} | {r['warmup_updates']}, {r['warmup_s']:.1f} | "
                          f"{r['peak_rss_gib']:.1f} | {load} | |")
     print("\n".join(lines))
     if args.out is None:   # the committed results change only when asked

@@ -73,15 +73,18 @@ def markdown(report: dict) -> str:
              f"run; this code's and the baseline's run of an agent train side by side, one per core. Rates span "
              f"the first log row after the {report['args']['prefill']}-step prefill to the last of the "
              f"{report['args']['steps']}-step run, its periodic evaluations ({report['args']['eval_episodes']} "
-             f"episodes every {report['args']['eval_every']} steps) included.", "",
-             "| agent | code | env steps/s | updates/s | env steps | seconds | this / baseline |",
-             "|---|---|---:|---:|---:|---:|---:|"]
+             f"episodes every {report['args']['eval_every']} steps) included. Time in updates: the share of that "
+             "span inside gradient steps (`perf/update_s`; the baseline does not log it); the rest is acting, "
+             "evaluation and logging, which an actor running beside the learner could at best hide.", "",
+             "| agent | code | env steps/s | updates/s | time in updates | env steps | seconds | this / baseline |",
+             "|---|---|---:|---:|---:|---:|---:|---:|"]
     for agent, pair in report["runs"].items():
         ratio = pair["this"]["env_steps_per_s"] / pair["baseline"]["env_steps_per_s"]
         for label in ("this", "baseline"):
             r = pair[label]
             name = report["this"] if label == "this" else report["baseline"]
-            lines.append(f"| {agent} | {name} | {r['env_steps_per_s']:.2f} | {r['updates_per_s']:.3f} | "
+            share = f"{100 * r['update_share']:.0f} %" if "update_share" in r else "-"
+            lines.append(f"| {agent} | {name} | {r['env_steps_per_s']:.2f} | {r['updates_per_s']:.3f} | {share} | "
                          f"{r['window_env_steps']:.0f} | {r['window_s']:.0f} | "
                          f"{f'{ratio:.2f}x' if label == 'this' else ''} |")
     return "\n".join(lines) + "\n"

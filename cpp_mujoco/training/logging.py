@@ -143,24 +143,33 @@ def training_throughput(metrics: str | Path, prefill: int) -> dict[str, float]:
     the first training row after the prefill and the last training row: start-up, prefill and the
     final evaluation are excluded, periodic evaluations included. A resumed run is timed per
     segment (the rows between two `resume` rows), so the time it lay stopped does not count.
-    {} with fewer than 2 such rows in every segment."""
+    `update_share`, where the rows carry `perf/update_s`: the fraction of that time spent in
+    gradient steps. {} with fewer than 2 such rows in every segment."""
     segments: list[list[dict]] = [[]]
     for row in metrics_rows(metrics):
         if row.get("kind") == "resume":
             segments.append([])
         elif row.get("kind") == "train" and row["step"] > prefill and "counters/updates" in row:
             segments[-1].append(row)
-    steps = updates = seconds = 0.0
+    steps = updates = seconds = in_updates = 0.0
+    timed = True   # every row of the window has `perf/update_s` (runs before it was logged do not)
     for rows in segments:
         if len(rows) >= 2:
             a, b = rows[0], rows[-1]
             steps += b["step"] - a["step"]
             updates += b["counters/updates"] - a["counters/updates"]
             seconds += b["time"] - a["time"]
+            for prev, row in zip(rows, rows[1:]):
+                n = row["counters/updates"] - prev["counters/updates"]
+                timed = timed and (n == 0 or "perf/update_s" in row)
+                in_updates += n * row.get("perf/update_s", 0.0)
     if not seconds:
         return {}
-    return {"env_steps_per_s": steps / seconds, "updates_per_s": updates / seconds,
-            "window_env_steps": steps, "window_s": seconds}
+    out = {"env_steps_per_s": steps / seconds, "updates_per_s": updates / seconds,
+           "window_env_steps": steps, "window_s": seconds}
+    if timed:   # the share of the window spent in gradient steps; the rest is acting and evaluation
+        out["update_share"] = in_updates / seconds
+    return out
 
 
 def training_successes(metrics: str | Path) -> dict[str, int]:

@@ -63,7 +63,19 @@ def test_throughput_of_a_resumed_run_leaves_out_the_stop(tmp_path):
     result = training_throughput(path, prefill=150)
     assert result["window_env_steps"] == 200 and result["window_s"] == 50.0
     assert result["env_steps_per_s"] == 4.0 and result["updates_per_s"] == 0.4
+    assert "update_share" not in result   # these rows do not time their updates
     assert training_throughput(path, prefill=1000) == {}
+
+
+def test_throughput_reports_the_share_of_time_in_updates(tmp_path):
+    from cpp_mujoco.training.logging import training_throughput
+
+    rows = [{"kind": "train", "step": 100, "counters/updates": 0, "time": 0.0},
+            {"kind": "train", "step": 200, "counters/updates": 10, "time": 20.0, "perf/update_s": 1.5},
+            {"kind": "train", "step": 300, "counters/updates": 20, "time": 40.0, "perf/update_s": 0.5}]
+    path = tmp_path / "metrics.jsonl"
+    path.write_text("\n".join(json.dumps(r) for r in rows) + "\n")
+    assert training_throughput(path, prefill=50)["update_share"] == (10 * 1.5 + 10 * 0.5) / 40.0
 
 
 def test_training_successes_count_episodes_not_rows_and_drop_undone_rows(tmp_path):
