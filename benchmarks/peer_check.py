@@ -270,6 +270,29 @@ def peer_curve(logdir: Path, m: Matched, cache: Path) -> dict[int, float]:
     return {int(k): sum(v) / len(v) for k, v in sorted(done.items(), key=lambda kv: int(kv[0]))}
 
 
+# What each logs of its world model and its training episodes, under the same meaning: the image
+# loss (-log p of the 64x64x3 image in [-0.5, 0.5], summed over pixels), the reward loss, the
+# dynamics KL before free nats, and the return of the sampled policy's training episodes.
+TRACES = {"recon": ("train/loss/recon", "Loss/observation_loss"), "reward": ("train/loss/reward", "Loss/reward_loss"),
+          "dyn_kl": ("train/dyn_kl", "State/kl"), "train_return": ("episode/return", "Rewards/rew_avg")}
+
+
+def ours_traces(logdir: Path) -> dict[str, dict[int, float]]:
+    """name -> agent step -> the logged window's mean, from metrics.jsonl's train rows."""
+    out: dict[str, dict[int, float]] = {name: {} for name in TRACES}
+    for line in (logdir / "metrics.jsonl").read_text().splitlines():
+        row = json.loads(line)
+        for name, (key, _) in TRACES.items():
+            if row.get("kind") == "train" and key in row:
+                out[name][int(row["step"])] = float(row[key])
+    return out
+
+
+def peer_traces(logdir: Path) -> dict[str, dict[int, float]]:
+    """name -> policy step -> the logged window's mean, from sheeprl's TensorBoard scalars."""
+    return {name: {int(step): value for step, value in peer_scalars(logdir, tag)} for name, (_, tag) in TRACES.items()}
+
+
 def peer_update_s(logdir: Path) -> float:
     rates = [v for _, v in peer_scalars(logdir, "Time/sps_train") if v > 0]
     return len(rates) / sum(rates) if rates else float("nan")   # harmonic mean: each window has equal weight
@@ -352,8 +375,23 @@ def markdown(report: dict) -> str:
     lines += ["", "| task | update time, peer / ours |", "|---|---:|"]
     for task, ratio in report["update_ratio"].items():
         lines.append(f"| {task} | {ratio:.2f}x |")
+    lines += ["", "What each logged while training (the mean of the last 500-step window up to each step): the image "
+              "loss (-log p of the image, summed over its pixels), the reward loss, the dynamics KL before free nats, "
+              "and the return of the training episodes, played by the sampled policy.", "",
+              "| task | seed | trace | implementation | " + " | ".join(f"{2 * s // 1000}k" for s in report["eval_steps"])
+              + " |", "|---|---:|---|---|" + "---:|" * len(report["eval_steps"])]
+    for r in sorted(report["runs"], key=lambda r: (r["task"], r["seed"])):
+        for name in TRACES:
+            cells = [f"{v:.2f}" if (v := trace_at(r["traces"][name], s)) is not None else "-" for s in report["eval_steps"]]
+            lines.append(f"| {r['task']} | {r['seed']} | {name} | {r['impl']} | " + " | ".join(cells) + " |")
     lines += ["", f"![returns]({report['plot']})", ""]
     return "\n".join(lines)
+
+
+def trace_at(trace: dict[str, float], step: int) -> float | None:
+    """The last value logged at or before `step`."""
+    logged = [int(k) for k in trace if int(k) <= step]
+    return trace[str(max(logged))] if logged else None
 
 
 def plot(report: dict, path: Path) -> None:
@@ -363,19 +401,25 @@ def plot(report: dict, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     tasks = sorted({r["task"] for r in report["runs"]})
-    fig, axes = plt.subplots(1, len(tasks), figsize=(5 * len(tasks), 3.6), squeeze=False)
+    panels = [("returns", f"eval return ({report['matched']['eval_episodes']} episodes, mode)", "linear"),
+              ("recon", "image loss (training)", "log"), ("train_return", "training episode return", "linear")]
+    fig, axes = plt.subplots(len(panels), len(tasks), figsize=(5 * len(tasks), 3.2 * len(panels)), squeeze=False)
     colours = {"ours": "tab:blue", "peer": "tab:orange"}
-    for ax, task in zip(axes[0], tasks):
-        for r in (r for r in report["runs"] if r["task"] == task):
-            steps = sorted(int(s) for s in r["returns"])
-            ax.plot([2 * s for s in steps], [r["returns"][str(s)] for s in steps], marker="o",
-                    color=colours[r["impl"]], linestyle="-" if r["seed"] == 0 else "--",
-                    label=f"{'ours' if r['impl'] == 'ours' else 'sheeprl'} seed {r['seed']}")
-        ax.set_title(f"dmc/{task}")
-        ax.set_xlabel("env steps")
-        ax.set_ylabel(f"return ({report['matched']['eval_episodes']} episodes, mode)")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+    for col, task in enumerate(tasks):
+        for row, (name, label, scale) in enumerate(panels):
+            ax = axes[row][col]
+            for r in (r for r in report["runs"] if r["task"] == task):
+                series = r["returns"] if name == "returns" else r["traces"][name]
+                steps = sorted(int(s) for s in series)
+                ax.plot([2 * s for s in steps], [series[str(s)] for s in steps], marker="o" if name == "returns" else None,
+                        color=colours[r["impl"]], linestyle="-" if r["seed"] == 0 else "--",
+                        label=f"{'ours' if r['impl'] == 'ours' else 'sheeprl'} seed {r['seed']}")
+            ax.set_yscale(scale)
+            ax.set_title(f"dmc/{task}")
+            ax.set_xlabel("env steps")
+            ax.set_ylabel(label)
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
 
@@ -418,10 +462,12 @@ def main(argv: list[str] | None = None) -> None:
             ours_dir, peer_dir = root / f"{task}-ours-{seed}", root / f"{task}-peer-{seed}"
             curves = {"ours": ours_curve(ours_dir), "peer": peer_curve(peer_dir, m, root / f"{task}-peer-{seed}-eval.json")}
             updates = {"ours": ours_update_s(ours_dir), "peer": peer_update_s(peer_dir)}
+            traces = {"ours": ours_traces(ours_dir), "peer": peer_traces(peer_dir)}
             for impl in IMPLEMENTATIONS:
                 runs.append({"task": task, "impl": impl, "seed": seed, "update_s": updates[impl],
                              "wall_s": walls.get(f"{task}-{impl}-{seed}"),
-                             "returns": {str(k): v for k, v in curves[impl].items() if k in m.eval_steps()}})
+                             "returns": {str(k): v for k, v in curves[impl].items() if k in m.eval_steps()},
+                             "traces": {name: {str(k): v for k, v in t.items()} for name, t in traces[impl].items()}})
     ratio = {}
     for task in args.tasks:
         mean = {impl: sum(r["update_s"] for r in runs if r["task"] == task and r["impl"] == impl) / len(args.seeds)

@@ -78,3 +78,17 @@ def test_our_curve_and_update_time_come_from_the_run_files(tmp_path):
     assert peer_check.ours_curve(tmp_path) == {1000: 120.0, 1500: 300.0}
     assert peer_check.ours_update_s(tmp_path) == pytest.approx((10 * 2.0 + 30 * 1.0) / 40)
     assert peer_check.Matched(agent_steps=10_000, eval_every=2500).eval_steps() == [2500, 5000, 7500, 10_000]
+
+
+def test_our_traces_and_their_value_at_an_eval_step(tmp_path):
+    rows = [{"step": 500, "kind": "train", "episode/return": 40.0},
+            {"step": 1000, "kind": "train", "train/loss/recon": 90.0, "train/loss/reward": 2.0, "train/dyn_kl": 1.5},
+            {"step": 1000, "kind": "eval", "eval/return": 120.0},
+            {"step": 1500, "kind": "train", "train/loss/recon": 30.0, "episode/return": 70.0}]
+    (tmp_path / "metrics.jsonl").write_text("\n".join(json.dumps(r) for r in rows))
+    traces = peer_check.ours_traces(tmp_path)
+    assert traces == {"recon": {1000: 90.0, 1500: 30.0}, "reward": {1000: 2.0}, "dyn_kl": {1000: 1.5},
+                      "train_return": {500: 40.0, 1500: 70.0}}
+    recon = {str(k): v for k, v in traces["recon"].items()}
+    assert (peer_check.trace_at(recon, 999), peer_check.trace_at(recon, 1200), peer_check.trace_at(recon, 2000)) == \
+        (None, 90.0, 30.0)
