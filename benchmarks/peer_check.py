@@ -28,7 +28,9 @@ its TensorBoard `Time/sps_train`, both measured in the same side-by-side runs.
         --root runs/peer_check --out benchmarks/results/peer_check/peer_check
 
 A killed run picks up where it stopped: ours resumes its run directory, the peer its last
-checkpoint (`checkpoint.resume_from`); finished runs are not trained again.
+checkpoint (`checkpoint.resume_from`); finished runs are not trained again. A larger
+`--agent-steps` trains finished runs on, so a budget longer than one sitting is reached over
+several (give `--replay` the replay size the runs started with: both keep it).
 """
 
 from __future__ import annotations
@@ -64,6 +66,11 @@ class Matched:
     eval_episodes: int = 10
     action_repeat: int = 2
     sizes: str = "cpu"
+    replay: int | None = None   # steps each keeps (a FIFO window); None: the whole budget
+
+    @property
+    def replay_steps(self) -> int:
+        return self.replay if self.replay is not None else self.agent_steps
 
     def __post_init__(self) -> None:
         cfg = self._preset()
@@ -104,6 +111,7 @@ def ours_command(task: str, seed: int, m: Matched, logdir: Path) -> list[str]:
             "--eval-episodes", str(m.eval_episodes), "--checkpoint-every", str(m.eval_every),
             "--video-every", "0", "--log-every", "500", "--threads", "1", "--no-progress",
             "--set", f"env.action_repeat={m.action_repeat}", "--set", "agent.precision=float32",
+            "--set", f"replay.capacity={m.replay_steps}",
             "--logdir", str(logdir)]
 
 
@@ -126,7 +134,7 @@ def peer_overrides(task: str, seed: int, m: Matched, logdir: Path) -> list[str]:
             f"env.wrapper.task_name={name.replace('-', '_')}", "env.num_envs=1", "env.sync_env=True",
             f"env.action_repeat={m.action_repeat}", "env.capture_video=False", "fabric.accelerator=cpu",
             "fabric.precision=32-true", *(f"algo.{k}={v}" for k, v in algo.items()),
-            f"buffer.size={m.agent_steps}", f"checkpoint.every={m.eval_every}", "checkpoint.keep_last=1000",
+            f"buffer.size={m.replay_steps}", f"checkpoint.every={m.eval_every}", "checkpoint.keep_last=1000",
             "metric.log_every=500", "model_manager.disabled=True", "num_threads=1", f"seed={seed}",
             f"log_root={logdir.parent}", f"root_dir={logdir.name}", "run_name=run"]
 
@@ -195,12 +203,26 @@ class PeerPlayer:
 
 
 # -- one task and seed --------------------------------------------------------------------------
-def ours_done(logdir: Path) -> bool:
-    return (logdir / "eval.json").exists()
+def ours_done(logdir: Path, m: Matched) -> bool:
+    path = logdir / "eval.json"
+    return path.exists() and json.loads(path.read_text())["env_steps"] >= m.agent_steps
 
 
 def peer_done(logdir: Path, m: Matched) -> bool:
     return m.agent_steps in peer_checkpoints(logdir)
+
+
+def extend_peer(checkpoint: Path, agent_steps: int) -> None:
+    """Raise the budget of the peer run that `checkpoint` belongs to: sheeprl resumes with the run's
+    own config.yaml, whose `algo.total_steps` would end it at the old budget. Its replay keeps its
+    size, as ours does (`replay.capacity` is fixed when a run starts)."""
+    from omegaconf import OmegaConf
+
+    path = checkpoint.parents[1] / "config.yaml"
+    cfg = OmegaConf.load(path)
+    if cfg.algo.total_steps < agent_steps:
+        cfg.algo.total_steps = agent_steps
+        OmegaConf.save(cfg, path)
 
 
 def start(cmd: list[str], log: Path) -> subprocess.Popen:
@@ -214,13 +236,15 @@ def train_pair(task: str, seed: int, m: Matched, root: Path) -> dict[str, float]
     """Train both (side by side) unless already done; returns each one's wall-clock seconds."""
     ours_dir, peer_dir = root / f"{task}-ours-{seed}", root / f"{task}-peer-{seed}"
     procs, started = {}, time.time()
-    if not ours_done(ours_dir):
+    if not ours_done(ours_dir, m):
         procs["ours"] = start(ours_command(task, seed, m, ours_dir), root / f"{task}-ours-{seed}.log")
     if not peer_done(peer_dir, m):
         cmd = ["sheeprl", *peer_overrides(task, seed, m, peer_dir)]
         ckpts = peer_checkpoints(peer_dir)
-        if ckpts:  # resume the last checkpoint; sheeprl keeps the run's config in it
-            cmd = ["sheeprl", f"checkpoint.resume_from={list(ckpts.values())[-1]}", *cmd[1:]]
+        if ckpts:  # resume the last checkpoint, with the run's own config (a larger budget patched in)
+            last = list(ckpts.values())[-1]
+            extend_peer(last, m.agent_steps)
+            cmd = ["sheeprl", f"checkpoint.resume_from={last}", *cmd[1:]]
         procs["peer"] = start(cmd, root / f"{task}-peer-{seed}.log")
     seconds = {}
     for name, proc in procs.items():
@@ -238,8 +262,9 @@ def ours_curve(logdir: Path) -> dict[int, float]:
         row = json.loads(line)
         if row.get("kind") == "eval":
             curve[int(row["step"])] = float(row["eval/return"])
-    final = json.loads((logdir / "eval.json").read_text())
-    curve[int(final["env_steps"])] = float(final["return"])
+    if (logdir / "eval.json").exists():   # not yet, in a run still under way
+        final = json.loads((logdir / "eval.json").read_text())
+        curve[int(final["env_steps"])] = float(final["return"])
     return dict(sorted(curve.items()))
 
 
@@ -433,8 +458,13 @@ def main(argv: list[str] | None = None) -> None:
     defaults = Matched()
     for name in ("agent_steps", "prefill", "train_ratio", "eval_every", "eval_episodes"):
         p.add_argument(f"--{name.replace('_', '-')}", type=type(getattr(defaults, name)), default=getattr(defaults, name))
+    p.add_argument("--replay", type=int, default=None,
+                   help="replay steps each keeps (default: the whole budget); a run raised to a larger "
+                        "--agent-steps keeps the replay it started with, so give that size here")
     p.add_argument("--sizes", default=defaults.sizes, choices=PRESETS,
                    help="the agent preset whose network sizes and batch both implementations get")
+    p.add_argument("--no-train", action="store_true",
+                   help="only report what the runs under --root hold so far (runs still under way included)")
     p.add_argument("--smoke", default=None, metavar="TASK",
                    help="instead: train the peer on cpp_mujoco/TASK (e.g. ShearSheep-v0) for --smoke-steps")
     p.add_argument("--smoke-steps", type=int, default=3000)
@@ -448,7 +478,7 @@ def main(argv: list[str] | None = None) -> None:
         write_report(args.out, report, smoke_markdown(report))
         return
     m = Matched(agent_steps=args.agent_steps, prefill=args.prefill, train_ratio=args.train_ratio,
-                eval_every=args.eval_every, eval_episodes=args.eval_episodes, sizes=args.sizes)
+                eval_every=args.eval_every, eval_episodes=args.eval_episodes, sizes=args.sizes, replay=args.replay)
     root = Path(args.root).resolve()
     root.mkdir(parents=True, exist_ok=True)
     walls_path = root / "wall_s.json"
@@ -456,8 +486,8 @@ def main(argv: list[str] | None = None) -> None:
     runs = []
     for task in args.tasks:
         for seed in args.seeds:
-            for name, s in train_pair(task, seed, m, root).items():
-                walls[f"{task}-{name}-{seed}"] = s
+            for name, s in ({} if args.no_train else train_pair(task, seed, m, root)).items():
+                walls[f"{task}-{name}-{seed}"] = walls.get(f"{task}-{name}-{seed}", 0.0) + s   # summed over sittings
                 walls_path.write_text(json.dumps(walls))
             ours_dir, peer_dir = root / f"{task}-ours-{seed}", root / f"{task}-peer-{seed}"
             curves = {"ours": ours_curve(ours_dir), "peer": peer_curve(peer_dir, m, root / f"{task}-peer-{seed}-eval.json")}

@@ -92,3 +92,28 @@ def test_our_traces_and_their_value_at_an_eval_step(tmp_path):
     recon = {str(k): v for k, v in traces["recon"].items()}
     assert (peer_check.trace_at(recon, 999), peer_check.trace_at(recon, 1200), peer_check.trace_at(recon, 2000)) == \
         (None, 90.0, 30.0)
+
+
+def test_both_keep_the_same_replay_and_a_larger_budget_trains_on(tmp_path):
+    m = peer_check.Matched(agent_steps=8000, eval_every=2000, replay=5000)
+    ours = peer_check.ours_command("cartpole-swingup", 0, m, tmp_path / "run")
+    assert "replay.capacity=5000" in ours
+    assert overrides(peer_check.peer_overrides("cartpole-swingup", 0, m, tmp_path / "p"))["buffer.size"] == "5000"
+    assert peer_check.Matched(agent_steps=8000).replay_steps == 8000
+    # ours: done only once its final evaluation is at the budget
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "eval.json").write_text(json.dumps({"env_steps": 6000}))
+    assert not peer_check.ours_done(tmp_path / "run", m)
+    assert peer_check.ours_done(tmp_path / "run", peer_check.Matched(agent_steps=6000))
+    # the peer: its run config's budget is raised, never lowered
+    pytest.importorskip("omegaconf")
+    from omegaconf import OmegaConf
+
+    ckpt = tmp_path / "p" / "run" / "version_0" / "checkpoint" / "ckpt_6000_0.ckpt"
+    ckpt.parent.mkdir(parents=True)
+    OmegaConf.save(OmegaConf.create({"algo": {"total_steps": 6000}, "buffer": {"size": 5000}}),
+                   ckpt.parents[1] / "config.yaml")
+    peer_check.extend_peer(ckpt, 8000)
+    peer_check.extend_peer(ckpt, 7000)
+    cfg = OmegaConf.load(ckpt.parents[1] / "config.yaml")
+    assert (cfg.algo.total_steps, cfg.buffer.size) == (8000, 5000)
