@@ -176,6 +176,7 @@ class PeerPlayer:
         from sheeprl.utils.env import make_env
         from sheeprl.utils.utils import dotdict
 
+        torch.set_num_threads(1)   # as the trainings: a second thread collapses under any other load
         cfg = dotdict(OmegaConf.to_container(OmegaConf.load(self.checkpoint.parents[1] / "config.yaml"), resolve=True))
         fabric = Fabric(accelerator="cpu", devices=1, precision="32-true")
         state = torch.load(self.checkpoint, map_location="cpu", weights_only=False)
