@@ -436,7 +436,8 @@ def plot(report: dict, path: Path) -> None:
             ax = axes[row][col]
             for r in (r for r in report["runs"] if r["task"] == task):
                 series = r["returns"] if name == "returns" else r["traces"][name]
-                steps = sorted(int(s) for s in series)
+                # the budget's part: a run trained on to a larger budget has logged further
+                steps = sorted(int(s) for s in series if int(s) <= report["matched"]["agent_steps"])
                 ax.plot([2 * s for s in steps], [series[str(s)] for s in steps], marker="o" if name == "returns" else None,
                         color=colours[r["impl"]], linestyle="-" if r["seed"] == 0 else "--",
                         label=f"{'ours' if r['impl'] == 'ours' else 'sheeprl'} seed {r['seed']}")
