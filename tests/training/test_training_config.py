@@ -47,7 +47,7 @@ def test_defaults_with_no_flags(capsys):
     (["--set", "agent.world_model.rssm.detr=3"], ["agent.world_model.rssm.detr", "deter"]),
     (["--set", "run.steps=abc"], ["run.steps: expected an integer"]),
     (["--set", "agent.precision=float16"], ["agent.precision: expected one of auto, float32, bfloat16", "'float16'"]),
-    (["--set", "agent.preset=huge"], ["unknown agent.preset 'huge'", "debug, cpu, paper"]),
+    (["--set", "agent.preset=huge"], ["unknown agent.preset 'huge'", "debug, small, cpu, paper"]),
     (["--set", "ls_imagine.affordance_labels=blurry"], ["unknown affordance label style 'blurry'", "reach", "zoom"]),
     (["--task", "ShearSheep-v0", "--set", "ls_imagine.affordance_labels=zoom"],
      ["no shipped 'zoom'-label affordance net for ShearSheep-v0", "HarvestLog-v0"]),
