@@ -1,0 +1,207 @@
+"""The DreamerV3 core against the peer implementation, piece by piece, on the same numbers.
+
+benchmarks/peer_check.py compares whole training runs with sheeprl's DreamerV3 (the `peer` extra).
+These tests compare the parts that decide what the agent learns from a batch, calling the peer's
+own functions and modules on identical inputs: the lambda returns, the return normaliser, the
+two-hot critic distribution, KL balancing with free nats, the recurrent step of the RSSM, and the
+actor and critic losses of one trajectory with the same weights (their values and gradients). A
+mismatch here names the piece where the two implementations learn differently; a gap between
+whole runs cannot.
+
+The dev extra installs the peer; without it these tests are skipped."""
+
+from types import SimpleNamespace
+
+import pytest
+import torch
+from torch import nn
+
+sheeprl = pytest.importorskip("sheeprl", reason="the peer extra (sheeprl) is not installed")
+from sheeprl.algos.dreamer_v3.agent import Actor, RecurrentModel  # noqa: E402
+from sheeprl.algos.dreamer_v3.dreamer_v3 import actor_loss, critic_loss  # noqa: E402
+from sheeprl.algos.dreamer_v3.loss import reconstruction_loss  # noqa: E402
+from sheeprl.algos.dreamer_v3.utils import Moments, compute_lambda_values  # noqa: E402
+from sheeprl.models.models import MLP, LayerNorm  # noqa: E402
+from sheeprl.utils.distribution import TwoHotEncodingDistribution  # noqa: E402
+
+from cpp_mujoco.agent import (  # noqa: E402
+    RSSM,
+    ActorCritic,
+    BehaviorConfig,
+    MLPConfig,
+    ReturnNormalizer,
+    RSSMConfig,
+    Trajectory,
+    lambda_return,
+)
+from cpp_mujoco.agent.distributions import TwoHot, symlog_bins  # noqa: E402
+from cpp_mujoco.agent.rssm import Latent, kl_loss  # noqa: E402
+
+torch.set_num_threads(1)
+
+N, H, F, A, BINS = 6, 5, 12, 2, 255
+# The peer's Fabric only gathers across ranks in Moments; one process gathers nothing.
+ONE_RANK = SimpleNamespace(all_gather=lambda x: x)
+
+
+def time_major(x: torch.Tensor) -> torch.Tensor:
+    """Ours (N, T, ...) -> the peer's (T, N, ...) with a trailing unit axis for scalars."""
+    x = x.transpose(0, 1)
+    return x.unsqueeze(-1) if x.dim() == 2 else x
+
+
+def random_trajectory(gen: torch.Generator) -> Trajectory:
+    cont = (torch.rand(N, H + 1, generator=gen) > 0.15).float()
+    return Trajectory(
+        feat=torch.randn(N, H + 1, F, generator=gen),
+        # unclipped actor samples, as REINFORCE takes them
+        action=1.3 * torch.randn(N, H, A, generator=gen),
+        reward=torch.randn(N, H, generator=gen).abs() * 3,
+        cont=cont,
+    )
+
+
+def copy_weights(ours: list[nn.Module], peer: nn.Module) -> None:
+    """Load our parameters into the peer's module: both are Linear(no bias) -> LayerNorm -> SiLU
+    stacks with a linear output, so the parameters correspond in order."""
+    mine = [p for m in ours for p in m.parameters()]
+    theirs = list(peer.parameters())
+    assert [p.shape for p in mine] == [p.shape for p in theirs]
+    with torch.no_grad():
+        for a, b in zip(mine, theirs):
+            b.copy_(a)
+
+
+def test_lambda_return_matches_peer():
+    gen = torch.Generator().manual_seed(0)
+    traj = random_trajectory(gen)
+    value = torch.randn(N, H + 1, generator=gen) * 5
+    gamma, lam = 0.997, 0.95
+    ours = lambda_return(traj.reward, value, gamma * traj.cont[:, 1:], lam)
+    # the peer indexes rewards, values and continues by the arrival state s_1..s_H
+    peer = compute_lambda_values(time_major(traj.reward), time_major(value[:, 1:]),
+                                 time_major(gamma * traj.cont[:, 1:]), lmbda=lam)
+    torch.testing.assert_close(time_major(ours), peer)
+
+
+def test_return_normalizer_matches_moments():
+    gen = torch.Generator().manual_seed(1)
+    ours, peer = ReturnNormalizer(0.05, 0.95, rate=0.01, max_scale=1.0), Moments(0.99, 1.0, 0.05, 0.95)
+    for step in range(20):
+        returns = torch.randn(N, H, generator=gen) * (1 + step) + step
+        ours.update(returns)
+        offset, invscale = peer(time_major(returns), ONE_RANK)
+        torch.testing.assert_close(ours.ema[0], offset)
+        torch.testing.assert_close(ours.scale(), invscale)
+    assert ours.scale() > 1.0   # the comparison went past the max(1, .) floor
+
+
+def test_twohot_matches_peer():
+    gen = torch.Generator().manual_seed(2)
+    logits = torch.randn(64, BINS, generator=gen) * 3
+    # targets spread over many magnitudes, and some beyond the bins' symexp(20)
+    target = torch.randn(64, generator=gen) * torch.logspace(-3, 9, 64)
+    ours = TwoHot(logits, symlog_bins(BINS))
+    peer = TwoHotEncodingDistribution(logits, dims=1)
+    torch.testing.assert_close(ours.mean, peer.mean.squeeze(-1))
+    torch.testing.assert_close(ours.log_prob(target), peer.log_prob(target[:, None]))
+
+
+def test_kl_balancing_matches_peer():
+    gen = torch.Generator().manual_seed(3)
+    stoch, classes = 8, 16
+    # scaled so that some steps' KL falls below the free nats and some above
+    scale = torch.linspace(0.05, 1.5, N)[:, None, None, None]
+    post_raw = (torch.randn(N, H, stoch, classes, generator=gen) * scale).requires_grad_()
+    prior_raw = (torch.randn(N, H, stoch, classes, generator=gen) * scale).requires_grad_()
+    post, prior = post_raw.log_softmax(-1), prior_raw.log_softmax(-1)
+    ours, parts = kl_loss(Latent(None, None, post), Latent(None, None, prior), 1.0, 0.5, 0.1)
+    assert (parts["dyn_kl"] < 1.0).any() and (parts["dyn_kl"] > 1.0).any()
+    zero = SimpleNamespace(log_prob=lambda x: torch.zeros_like(x))   # no observation or reward term
+    _, _, peer, _, _, _ = reconstruction_loss({"obs": zero}, {"obs": torch.zeros(N, H)}, zero, torch.zeros(N, H),
+                                              prior, post,
+                                              kl_dynamic=0.5, kl_representation=0.1, kl_free_nats=1.0)
+    torch.testing.assert_close(ours.mean(), peer)
+    ours_grads = torch.autograd.grad(ours.mean(), (post_raw, prior_raw), retain_graph=True)
+    peer_grads = torch.autograd.grad(peer, (post_raw, prior_raw))
+    for a, b in zip(ours_grads, peer_grads):
+        torch.testing.assert_close(a, b)
+
+
+def test_recurrent_step_matches_peer():
+    """h_t = GRU(MLP([z_{t-1}, a_{t-1}]), h_{t-1}) with LayerNorm on the gates: the same cell as the
+    peer's once its weights are laid out as the peer keeps them."""
+    torch.manual_seed(6)
+    cfg = RSSMConfig(deter=24, hidden=16, stoch=4, classes=4)
+    ours = RSSM(cfg, embed_dim=8, action_dim=A)
+    peer = RecurrentModel(ours.stoch_dim + A, cfg.deter, cfg.hidden, layer_norm_kw={"eps": 1e-3})
+    with torch.no_grad():
+        for name, p in ours.gru.norm.named_parameters():   # LayerNorm gains and biases other than 1 and 0
+            p.normal_(1.0 if name == "weight" else 0.0, 0.3)
+    copy_weights([ours.img_in], peer.mlp)
+    with torch.no_grad():
+        # ours multiplies [x, h], the peer [h, x]: the same matrix with its column blocks swapped
+        w = ours.gru.linear.weight
+        peer.rnn.linear.weight.copy_(torch.cat([w[:, cfg.hidden:], w[:, :cfg.hidden]], 1))
+        peer.rnn.layer_norm.weight.copy_(ours.gru.norm.weight)
+        peer.rnn.layer_norm.bias.copy_(ours.gru.norm.bias)
+    gen = torch.Generator().manual_seed(7)
+    stoch = torch.nn.functional.one_hot(torch.randint(cfg.classes, (N, cfg.stoch), generator=gen), cfg.classes).float()
+    action = torch.randn(N, A, generator=gen).clamp(-1, 1)
+    deter = torch.randn(N, cfg.deter, generator=gen).tanh().requires_grad_()
+    x = torch.cat([stoch.flatten(-2), action], -1)
+    h_ours, h_peer = ours.gru(ours.img_in(x), deter), peer(x, deter)
+    torch.testing.assert_close(h_ours, h_peer)
+    torch.testing.assert_close(*(torch.autograd.grad(h.square().sum(), deter)[0] for h in (h_ours, h_peer)))
+
+
+def test_actor_and_critic_losses_match_peer():
+    """Same weights, same imagined trajectory: the same losses and the same gradients, for a
+    continuous actor learning by REINFORCE (the peer's objective_mix = 1)."""
+    torch.manual_seed(4)
+    mlp = MLPConfig(2, 32)
+    cfg = BehaviorConfig(actor=mlp, critic=mlp)
+    ours = ActorCritic(F, A, cfg, BINS, continuous=True)
+    # a critic whose outputs are not all zero (ours starts zero-initialised), so values vary
+    with torch.no_grad():
+        for p in (*ours.critic.parameters(), *ours.slow_critic.parameters()):
+            p.normal_(0, 0.3)
+    ours.normalizer.ema.copy_(torch.tensor([-2.0, 6.0]))
+
+    norm = dict(layer_norm_cls=LayerNorm, layer_norm_kw={"eps": 1e-3})
+    actor = Actor(F, [A], True, {"type": "auto"}, init_std=2.0, min_std=cfg.actor_min_std,
+                  max_std=cfg.actor_max_std, dense_units=mlp.units, activation=nn.SiLU,
+                  mlp_layers=mlp.layers, unimix=cfg.actor_unimix, action_clip=1.0, **norm)
+    critics = [MLP(F, BINS, [mlp.units] * mlp.layers, activation=nn.SiLU, layer_args={"bias": False},
+                   norm_layer=LayerNorm, norm_args={"eps": 1e-3, "normalized_shape": mlp.units})
+               for _ in range(2)]
+    copy_weights([ours.actor.net, ours.actor.out], actor)
+    copy_weights([ours.critic.net, ours.critic.out], critics[0])
+    copy_weights([ours.slow_critic.net, ours.slow_critic.out], critics[1])
+    moments = Moments(1 - cfg.return_rate, cfg.return_max_scale, cfg.return_low, cfg.return_high)
+    moments.low.fill_(-2.0)
+    moments.high.fill_(6.0)
+
+    traj = random_trajectory(torch.Generator().manual_seed(5))
+    ours_actor, ours_critic, _ = ours.loss(traj)
+
+    states = time_major(traj.feat)
+    # the peer imagines an action at s_H as well, which no loss reads
+    actions = time_major(torch.cat([traj.action, torch.zeros(N, 1, A)], 1))
+    cont = time_major(traj.cont)
+    values = TwoHotEncodingDistribution(critics[0](states), dims=1).mean.detach()
+    lambda_values = compute_lambda_values(time_major(traj.reward), values[1:], cont[1:] * cfg.gamma, lmbda=cfg.lam)
+    discount = torch.cumprod(cont * cfg.gamma, 0) / cfg.gamma   # c_0 prod_{k<=t} gamma c_k
+    offset, invscale = moments(lambda_values, ONE_RANK)
+    peer_actor = actor_loss(actor, states, actions, values, lambda_values, discount, offset, invscale,
+                            objective_mix=1.0, is_continuous=True, actions_dim=(A,), ent_coef=cfg.entropy)
+    peer_critic = critic_loss(critics[0], critics[1], states, lambda_values, discount)
+    torch.testing.assert_close(ours_actor, peer_actor)
+    torch.testing.assert_close(ours_critic, peer_critic)
+    torch.testing.assert_close(ours.normalizer.scale(), invscale)
+
+    for mine, theirs, a, b in [([ours.actor.net, ours.actor.out], actor, ours_actor, peer_actor),
+                               ([ours.critic.net, ours.critic.out], critics[0], ours_critic, peer_critic)]:
+        params = [p for m in mine for p in m.parameters()]
+        for g_ours, g_peer in zip(torch.autograd.grad(a, params), torch.autograd.grad(b, list(theirs.parameters()))):
+            torch.testing.assert_close(g_ours, g_peer, rtol=1e-4, atol=1e-6)
