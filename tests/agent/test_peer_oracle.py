@@ -3,8 +3,8 @@
 benchmarks/peer_check.py compares whole training runs with sheeprl's DreamerV3 (the `peer` extra).
 These tests compare the parts that decide what the agent learns from a batch, calling the peer's
 own functions and modules on identical inputs: the lambda returns, the return normaliser, the
-two-hot critic distribution, KL balancing with free nats, the recurrent step of the RSSM, and the
-actor and critic losses of one trajectory with the same weights (their values and gradients). A
+two-hot critic distribution, KL balancing with free nats, the image encoder, decoder and loss, the
+recurrent step of the RSSM, and the actor and critic losses of one trajectory with the same weights (their values and gradients). A
 mismatch here names the piece where the two implementations learn differently; a gap between
 whole runs cannot.
 
@@ -17,24 +17,26 @@ import torch
 from torch import nn
 
 sheeprl = pytest.importorskip("sheeprl", reason="the peer extra (sheeprl) is not installed")
-from sheeprl.algos.dreamer_v3.agent import Actor, RecurrentModel  # noqa: E402
+from sheeprl.algos.dreamer_v3.agent import Actor, CNNDecoder, CNNEncoder, RecurrentModel  # noqa: E402
 from sheeprl.algos.dreamer_v3.dreamer_v3 import actor_loss, critic_loss  # noqa: E402
 from sheeprl.algos.dreamer_v3.loss import reconstruction_loss  # noqa: E402
 from sheeprl.algos.dreamer_v3.utils import Moments, compute_lambda_values  # noqa: E402
 from sheeprl.models.models import MLP, LayerNorm  # noqa: E402
-from sheeprl.utils.distribution import TwoHotEncodingDistribution  # noqa: E402
+from sheeprl.utils.distribution import MSEDistribution, TwoHotEncodingDistribution  # noqa: E402
 
 from cpp_mujoco.agent import (  # noqa: E402
     RSSM,
     ActorCritic,
     BehaviorConfig,
+    ConvConfig,
     MLPConfig,
     ReturnNormalizer,
     RSSMConfig,
     Trajectory,
     lambda_return,
 )
-from cpp_mujoco.agent.distributions import TwoHot, symlog_bins  # noqa: E402
+from cpp_mujoco.agent.distributions import MSE, TwoHot, symlog_bins  # noqa: E402
+from cpp_mujoco.agent.networks import ConvDecoder, ConvEncoder  # noqa: E402
 from cpp_mujoco.agent.rssm import Latent, kl_loss  # noqa: E402
 
 torch.set_num_threads(1)
@@ -128,6 +130,34 @@ def test_kl_balancing_matches_peer():
         torch.testing.assert_close(a, b)
 
 
+def perturb_norms(module: nn.Module) -> None:
+    """LayerNorm gains and biases away from 1 and 0, so that a norm over the wrong axis shows."""
+    with torch.no_grad():
+        for m in module.modules():
+            if isinstance(m, nn.LayerNorm):
+                m.weight.normal_(1.0, 0.3)
+                m.bias.normal_(0.0, 0.3)
+
+
+def test_image_encoder_decoder_and_loss_match_peer():
+    torch.manual_seed(8)
+    depth, size = 4, 64
+    enc, dec = ConvEncoder(3, size, ConvConfig(depth=depth)), ConvDecoder(F, 3, size, ConvConfig(depth=depth))
+    perturb_norms(enc)
+    perturb_norms(dec)
+    peer_enc = CNNEncoder(["rgb"], [3], (size, size), depth)
+    peer_dec = CNNDecoder(["rgb"], [3], depth, F, peer_enc.output_dim, (size, size))
+    copy_weights([enc], peer_enc)
+    copy_weights([dec], peer_dec)
+    gen = torch.Generator().manual_seed(9)
+    image = torch.randint(0, 256, (N, 3, size, size), generator=gen).float() / 255 - 0.5   # as both preprocess
+    torch.testing.assert_close(enc(image), peer_enc({"rgb": image}))
+    feat = torch.randn(N, F, generator=gen)
+    pred, peer_pred = dec(feat), peer_dec(feat)["rgb"]
+    torch.testing.assert_close(pred, peer_pred)
+    torch.testing.assert_close(MSE(pred, dims=3).log_prob(image), MSEDistribution(peer_pred, dims=3).log_prob(image))
+
+
 def test_recurrent_step_matches_peer():
     """h_t = GRU(MLP([z_{t-1}, a_{t-1}]), h_{t-1}) with LayerNorm on the gates: the same cell as the
     peer's once its weights are laid out as the peer keeps them."""
@@ -135,9 +165,7 @@ def test_recurrent_step_matches_peer():
     cfg = RSSMConfig(deter=24, hidden=16, stoch=4, classes=4)
     ours = RSSM(cfg, embed_dim=8, action_dim=A)
     peer = RecurrentModel(ours.stoch_dim + A, cfg.deter, cfg.hidden, layer_norm_kw={"eps": 1e-3})
-    with torch.no_grad():
-        for name, p in ours.gru.norm.named_parameters():   # LayerNorm gains and biases other than 1 and 0
-            p.normal_(1.0 if name == "weight" else 0.0, 0.3)
+    perturb_norms(ours)
     copy_weights([ours.img_in], peer.mlp)
     with torch.no_grad():
         # ours multiplies [x, h], the peer [h, x]: the same matrix with its column blocks swapped
