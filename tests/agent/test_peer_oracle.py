@@ -3,10 +3,10 @@
 benchmarks/peer_check.py compares whole training runs with sheeprl's DreamerV3 (the `peer` extra).
 These tests compare the parts that decide what the agent learns from a batch, calling the peer's
 own functions and modules on identical inputs: the lambda returns, the return normaliser, the
-two-hot critic distribution, KL balancing with free nats, the image encoder, decoder and loss, the
-recurrent step of the RSSM, and the actor and critic losses of one trajectory with the same weights (their values and gradients). A
-mismatch here names the piece where the two implementations learn differently; a gap between
-whole runs cannot.
+two-hot critic distribution, KL balancing with free nats, the image encoder, decoder and loss, a
+filtering step of the RSSM, and the actor and critic losses of one trajectory with the same
+weights (their values and gradients). A mismatch here names the piece where the two
+implementations learn differently; a gap between whole runs cannot.
 
 The dev extra installs the peer; without it these tests are skipped."""
 
@@ -17,7 +17,14 @@ import torch
 from torch import nn
 
 sheeprl = pytest.importorskip("sheeprl", reason="the peer extra (sheeprl) is not installed")
-from sheeprl.algos.dreamer_v3.agent import Actor, CNNDecoder, CNNEncoder, RecurrentModel  # noqa: E402
+from sheeprl.algos.dreamer_v3.agent import RSSM as PeerRSSM  # noqa: E402
+from sheeprl.algos.dreamer_v3.agent import (  # noqa: E402
+    Actor,
+    CNNDecoder,
+    CNNEncoder,
+    RecurrentModel,
+    RepresentationModel,
+)
 from sheeprl.algos.dreamer_v3.dreamer_v3 import actor_loss, critic_loss  # noqa: E402
 from sheeprl.algos.dreamer_v3.loss import reconstruction_loss  # noqa: E402
 from sheeprl.algos.dreamer_v3.utils import Moments, compute_lambda_values  # noqa: E402
@@ -158,29 +165,48 @@ def test_image_encoder_decoder_and_loss_match_peer():
     torch.testing.assert_close(MSE(pred, dims=3).log_prob(image), MSEDistribution(peer_pred, dims=3).log_prob(image))
 
 
-def test_recurrent_step_matches_peer():
-    """h_t = GRU(MLP([z_{t-1}, a_{t-1}]), h_{t-1}) with LayerNorm on the gates: the same cell as the
-    peer's once its weights are laid out as the peer keeps them."""
+def test_rssm_filter_step_matches_peer():
+    """One step of filtering: h_t = GRU(MLP([z_{t-1}, a_{t-1}]), h_{t-1}) with LayerNorm on the
+    gates, the prior from h_t, the posterior from [h_t, e_t], both unimixed, and the restart from
+    the learned initial state where is_first. The same as the peer's once the GRU's weights are laid
+    out as the peer keeps them."""
     torch.manual_seed(6)
     cfg = RSSMConfig(deter=24, hidden=16, stoch=4, classes=4)
-    ours = RSSM(cfg, embed_dim=8, action_dim=A)
-    peer = RecurrentModel(ours.stoch_dim + A, cfg.deter, cfg.hidden, layer_norm_kw={"eps": 1e-3})
+    embed_dim = 10
+    ours = RSSM(cfg, embed_dim=embed_dim, action_dim=A)
     perturb_norms(ours)
-    copy_weights([ours.img_in], peer.mlp)
+    with torch.no_grad():
+        ours.initial_deter.normal_(0, 1)
+    mlp = dict(activation=nn.SiLU, layer_args={"bias": False}, norm_layer=[LayerNorm],
+               norm_args=[{"eps": 1e-3, "normalized_shape": cfg.hidden}])
+    recurrent = RecurrentModel(ours.stoch_dim + A, cfg.deter, cfg.hidden, layer_norm_kw={"eps": 1e-3})
+    peer = PeerRSSM(recurrent,
+                    RepresentationModel(cfg.deter, input_dims=cfg.deter + embed_dim, output_dim=ours.stoch_dim,
+                                        hidden_sizes=[cfg.hidden], **mlp),
+                    MLP(cfg.deter, ours.stoch_dim, [cfg.hidden], **mlp),
+                    distribution_cfg={}, discrete=cfg.classes, unimix=cfg.unimix)
+    copy_weights([ours.img_in], recurrent.mlp)
+    copy_weights([ours.prior_net], peer.transition_model)
+    copy_weights([ours.post_net], peer.representation_model)
     with torch.no_grad():
         # ours multiplies [x, h], the peer [h, x]: the same matrix with its column blocks swapped
         w = ours.gru.linear.weight
-        peer.rnn.linear.weight.copy_(torch.cat([w[:, cfg.hidden:], w[:, :cfg.hidden]], 1))
-        peer.rnn.layer_norm.weight.copy_(ours.gru.norm.weight)
-        peer.rnn.layer_norm.bias.copy_(ours.gru.norm.bias)
+        recurrent.rnn.linear.weight.copy_(torch.cat([w[:, cfg.hidden:], w[:, :cfg.hidden]], 1))
+        recurrent.rnn.layer_norm.weight.copy_(ours.gru.norm.weight)
+        recurrent.rnn.layer_norm.bias.copy_(ours.gru.norm.bias)
+        peer.initial_recurrent_state.copy_(ours.initial_deter)
+
     gen = torch.Generator().manual_seed(7)
-    stoch = torch.nn.functional.one_hot(torch.randint(cfg.classes, (N, cfg.stoch), generator=gen), cfg.classes).float()
+    stoch = nn.functional.one_hot(torch.randint(cfg.classes, (N, cfg.stoch), generator=gen), cfg.classes).float()
     action = torch.randn(N, A, generator=gen).clamp(-1, 1)
-    deter = torch.randn(N, cfg.deter, generator=gen).tanh().requires_grad_()
-    x = torch.cat([stoch.flatten(-2), action], -1)
-    h_ours, h_peer = ours.gru(ours.img_in(x), deter), peer(x, deter)
-    torch.testing.assert_close(h_ours, h_peer)
-    torch.testing.assert_close(*(torch.autograd.grad(h.square().sum(), deter)[0] for h in (h_ours, h_peer)))
+    deter = torch.randn(N, cfg.deter, generator=gen).tanh()
+    embed = torch.randn(N, embed_dim, generator=gen)
+    is_first = torch.tensor([1.0, 0, 0, 1, 0, 0])
+    post, prior = ours.obs_step(Latent(deter, stoch, stoch), action, embed, is_first)
+    h, _, post_logits = peer.dynamic(stoch[None], deter[None], action[None], embed[None], is_first[None, :, None])
+    torch.testing.assert_close(post.deter, h[0])
+    torch.testing.assert_close(post.logits.flatten(-2), post_logits[0])
+    torch.testing.assert_close(prior.logits.flatten(-2), peer.prior_logits(h)[0])
 
 
 def test_actor_and_critic_losses_match_peer():
