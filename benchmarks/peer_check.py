@@ -52,6 +52,7 @@ from cpp_mujoco.agent.config import PRESETS  # noqa: E402
 from cpp_mujoco.training.envs import EVAL_SEED_BASE  # noqa: E402
 
 IMPLEMENTATIONS = ("ours", "peer")
+LOG_EVERY = 500   # agent steps per logged window of training metrics, in both
 
 
 @dataclass(frozen=True)
@@ -109,7 +110,7 @@ def ours_command(task: str, seed: int, m: Matched, logdir: Path) -> list[str]:
             "--seed", str(seed), "--steps", str(m.agent_steps), "--prefill", str(m.prefill),
             "--train-ratio", str(m.train_ratio), "--eval-every", str(m.eval_every),
             "--eval-episodes", str(m.eval_episodes), "--checkpoint-every", str(m.eval_every),
-            "--video-every", "0", "--log-every", "500", "--threads", "1", "--no-progress",
+            "--video-every", "0", "--log-every", str(LOG_EVERY), "--threads", "1", "--no-progress",
             "--set", f"env.action_repeat={m.action_repeat}", "--set", "agent.precision=float32",
             "--set", f"replay.capacity={m.replay_steps}",
             "--logdir", str(logdir)]
@@ -135,7 +136,7 @@ def peer_overrides(task: str, seed: int, m: Matched, logdir: Path) -> list[str]:
             f"env.action_repeat={m.action_repeat}", "env.capture_video=False", "fabric.accelerator=cpu",
             "fabric.precision=32-true", *(f"algo.{k}={v}" for k, v in algo.items()),
             f"buffer.size={m.replay_steps}", f"checkpoint.every={m.eval_every}", "checkpoint.keep_last=1000",
-            "metric.log_every=500", "model_manager.disabled=True", "num_threads=1", f"seed={seed}",
+            f"metric.log_every={LOG_EVERY}", "model_manager.disabled=True", "num_threads=1", f"seed={seed}",
             f"log_root={logdir.parent}", f"root_dir={logdir.name}", "run_name=run"]
 
 
@@ -340,7 +341,7 @@ def smoke_overrides(task: str, steps: int, logdir: Path) -> list[str]:
     return ["exp=dreamer_v3", "env=gym", f"env.id=cpp_mujoco:cpp_mujoco/{task}", "env.num_envs=1",
             "env.sync_env=True", "env.capture_video=False", "fabric.accelerator=cpu", "fabric.precision=32-true",
             *(f"algo.{k}={v}" for k, v in algo.items()), f"buffer.size={steps}", f"checkpoint.every={steps}",
-            "metric.log_every=500", "model_manager.disabled=True", "num_threads=1", "seed=0",
+            f"metric.log_every={LOG_EVERY}", "model_manager.disabled=True", "num_threads=1", "seed=0",
             f"log_root={logdir.parent}", f"root_dir={logdir.name}", "run_name=run"]
 
 
@@ -401,8 +402,8 @@ def markdown(report: dict) -> str:
     lines += ["", "| task | update time, peer / ours |", "|---|---:|"]
     for task, ratio in report["update_ratio"].items():
         lines.append(f"| {task} | {ratio:.2f}x |")
-    lines += ["", "What each logged while training (the mean of the last 500-step window up to each step): the image "
-              "loss (-log p of the image, summed over its pixels), the reward loss, the dynamics KL before free nats, "
+    lines += ["", f"What each logged while training (the mean of the {LOG_EVERY}-step window ending at each step): "
+              "the image loss (-log p of the image, summed over its pixels), the reward loss, the dynamics KL before free nats, "
               "and the return of the training episodes, played by the sampled policy.", "",
               "| task | seed | trace | implementation | " + " | ".join(f"{2 * s // 1000}k" for s in report["eval_steps"])
               + " |", "|---|---:|---|---|" + "---:|" * len(report["eval_steps"])]
@@ -415,8 +416,9 @@ def markdown(report: dict) -> str:
 
 
 def trace_at(trace: dict[str, float], step: int) -> float | None:
-    """The last value logged at or before `step`."""
-    logged = [int(k) for k in trace if int(k) <= step]
+    """The value of the window that ends at `step` (the last one logged in (step - LOG_EVERY, step]);
+    None before a run's first window and past the step a run still under way has reached."""
+    logged = [int(k) for k in trace if step - LOG_EVERY < int(k) <= step]
     return trace[str(max(logged))] if logged else None
 
 

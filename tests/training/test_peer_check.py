@@ -90,8 +90,8 @@ def test_our_traces_and_their_value_at_an_eval_step(tmp_path):
     assert traces == {"recon": {1000: 90.0, 1500: 30.0}, "reward": {1000: 2.0}, "dyn_kl": {1000: 1.5},
                       "train_return": {500: 40.0, 1500: 70.0}}
     recon = {str(k): v for k, v in traces["recon"].items()}
-    assert (peer_check.trace_at(recon, 999), peer_check.trace_at(recon, 1200), peer_check.trace_at(recon, 2000)) == \
-        (None, 90.0, 30.0)
+    at = [peer_check.trace_at(recon, step) for step in (999, 1200, 1500, 2100)]
+    assert at == [None, 90.0, 30.0, None]    # nothing past what the run has logged
 
 
 def test_both_keep_the_same_replay_and_a_larger_budget_trains_on(tmp_path):
