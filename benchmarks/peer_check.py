@@ -388,14 +388,15 @@ def markdown(report: dict) -> str:
         f"batch {n['batch_size']}x{n['batch_length']}, train ratio {m['train_ratio']:g} "
         f"(sheeprl replay_ratio {report['replay_ratio']:g}), prefill "
         f"{m['prefill']} agent steps, action repeat {m['action_repeat']}, float32, REINFORCE actor gradient. "
-        f"Return: the mean of {m['eval_episodes']} episodes in the actor's mode, held-out seeds.",
+        f"Return: the mean of {m['eval_episodes']} episodes in the actor's mode, held-out seeds, at each "
+        "number of env steps; - where a run has not reached it yet.",
         "",
-        "| task | implementation | seed | " + " | ".join(f"return @ {2 * s // 1000}k env steps" for s in report["eval_steps"])
+        "| task | implementation | seed | " + " | ".join(f"return @ {2 * s // 1000}k" for s in report["eval_steps"])
         + " | s per update | training wall-clock (min) |",
         "|---|---|---:|" + "---:|" * len(report["eval_steps"]) + "---:|---:|",
     ]
     for r in report["runs"]:
-        cells = [f"{r['returns'].get(str(s), float('nan')):.1f}" for s in report["eval_steps"]]
+        cells = [f"{r['returns'][str(s)]:.1f}" if str(s) in r["returns"] else "-" for s in report["eval_steps"]]
         wall = f"{r['wall_s'] / 60:.0f}" if r.get("wall_s") else "-"
         lines.append(f"| {r['task']} | {r['impl']} | {r['seed']} | " + " | ".join(cells)
                      + f" | {r['update_s']:.2f} | {wall} |")
