@@ -488,34 +488,50 @@ def main(argv: list[str] | None = None) -> None:
     root.mkdir(parents=True, exist_ok=True)
     walls_path = root / "wall_s.json"
     walls = json.loads(walls_path.read_text()) if walls_path.exists() else {}
+    # Seed-major: every task gets its first seed before any gets a second, and the report is rewritten
+    # after each pair, so a campaign stopped part-way still has both tasks and what it finished.
+    pairs = [(task, seed) for seed in args.seeds for task in args.tasks]
+
+    def write() -> None:
+        report = build_report(pairs, m, root, walls, command_line("peer_check.py", argv), cpu_name())
+        report["plot"] = f"{Path(args.out).name}.png" if args.out else None
+        out = write_report(args.out, report, markdown(report))
+        if out is not None:
+            plot(report, out.with_suffix(".png"))
+
+    for task, seed in [] if args.no_train else pairs:
+        for name, s in train_pair(task, seed, m, root).items():
+            walls[f"{task}-{name}-{seed}"] = walls.get(f"{task}-{name}-{seed}", 0.0) + s   # summed over sittings
+            walls_path.write_text(json.dumps(walls))
+        write()
+    if args.no_train:
+        write()
+
+
+def build_report(pairs: list[tuple[str, int]], m: Matched, root: Path, walls: dict[str, float], command: str,
+                 cpu: str) -> dict:
+    """Curves, update times, traces and walls of the pairs under `root` that have started."""
     runs = []
-    for task in args.tasks:
-        for seed in args.seeds:
-            for name, s in ({} if args.no_train else train_pair(task, seed, m, root)).items():
-                walls[f"{task}-{name}-{seed}"] = walls.get(f"{task}-{name}-{seed}", 0.0) + s   # summed over sittings
-                walls_path.write_text(json.dumps(walls))
-            ours_dir, peer_dir = root / f"{task}-ours-{seed}", root / f"{task}-peer-{seed}"
-            curves = {"ours": ours_curve(ours_dir), "peer": peer_curve(peer_dir, m, root / f"{task}-peer-{seed}-eval.json")}
-            updates = {"ours": ours_update_s(ours_dir), "peer": peer_update_s(peer_dir)}
-            traces = {"ours": ours_traces(ours_dir), "peer": peer_traces(peer_dir)}
-            for impl in IMPLEMENTATIONS:
-                runs.append({"task": task, "impl": impl, "seed": seed, "update_s": updates[impl],
-                             "wall_s": walls.get(f"{task}-{impl}-{seed}"),
-                             "returns": {str(k): v for k, v in curves[impl].items() if k in m.eval_steps()},
-                             "traces": {name: {str(k): v for k, v in t.items()} for name, t in traces[impl].items()}})
+    for task, seed in pairs:
+        ours_dir, peer_dir = root / f"{task}-ours-{seed}", root / f"{task}-peer-{seed}"
+        if not ((ours_dir / "metrics.jsonl").exists() and peer_dir.exists()):
+            continue
+        curves = {"ours": ours_curve(ours_dir), "peer": peer_curve(peer_dir, m, root / f"{task}-peer-{seed}-eval.json")}
+        updates = {"ours": ours_update_s(ours_dir), "peer": peer_update_s(peer_dir)}
+        traces = {"ours": ours_traces(ours_dir), "peer": peer_traces(peer_dir)}
+        for impl in IMPLEMENTATIONS:
+            runs.append({"task": task, "impl": impl, "seed": seed, "update_s": updates[impl],
+                         "wall_s": walls.get(f"{task}-{impl}-{seed}"),
+                         "returns": {str(k): v for k, v in curves[impl].items() if k in m.eval_steps()},
+                         "traces": {name: {str(k): v for k, v in t.items()} for name, t in traces[impl].items()}})
     ratio = {}
-    for task in args.tasks:
-        mean = {impl: sum(r["update_s"] for r in runs if r["task"] == task and r["impl"] == impl) / len(args.seeds)
-                for impl in IMPLEMENTATIONS}
-        ratio[task] = mean["peer"] / mean["ours"]
-    report = {"command": command_line("peer_check.py", argv), "cpu": cpu_name(), "matched": asdict(m),
-              "net": m.net, "replay_ratio": m.replay_ratio,
-              "eval_steps": m.eval_steps(), "step_unit": "agent steps (env steps = 2x)",
-              "runs": runs, "update_ratio": ratio}
-    report["plot"] = f"{Path(args.out).name}.png" if args.out else None
-    out = write_report(args.out, report, markdown(report))
-    if out is not None:
-        plot(report, out.with_suffix(".png"))
+    for task in dict.fromkeys(r["task"] for r in runs):
+        total = {impl: [r["update_s"] for r in runs if r["task"] == task and r["impl"] == impl]
+                 for impl in IMPLEMENTATIONS}
+        ratio[task] = (sum(total["peer"]) / len(total["peer"])) / (sum(total["ours"]) / len(total["ours"]))
+    return {"command": command, "cpu": cpu, "matched": asdict(m), "net": m.net, "replay_ratio": m.replay_ratio,
+            "eval_steps": m.eval_steps(), "step_unit": "agent steps (env steps = 2x)",
+            "runs": runs, "update_ratio": ratio}
 
 
 if __name__ == "__main__":

@@ -117,3 +117,23 @@ def test_both_keep_the_same_replay_and_a_larger_budget_trains_on(tmp_path):
     peer_check.extend_peer(ckpt, 7000)
     cfg = OmegaConf.load(ckpt.parents[1] / "config.yaml")
     assert (cfg.algo.total_steps, cfg.buffer.size) == (8000, 5000)
+
+
+def test_the_report_holds_the_pairs_that_have_started(tmp_path):
+    """A campaign stopped part-way: only cartpole seed 0 has run, and the report says so."""
+    m = peer_check.Matched(agent_steps=2000, eval_every=1000)
+    ours = tmp_path / "cartpole-swingup-ours-0"
+    ours.mkdir()
+    rows = [{"step": 1000, "kind": "train", "counters/updates": 10, "perf/update_s": 2.0, "train/loss/recon": 9.0},
+            {"step": 1000, "kind": "eval", "eval/return": 80.0}]
+    (ours / "metrics.jsonl").write_text("\n".join(json.dumps(r) for r in rows))
+    (tmp_path / "cartpole-swingup-peer-0").mkdir()   # started, no checkpoint or log yet
+    pairs = [("cartpole-swingup", 0), ("walker-walk", 0), ("cartpole-swingup", 1)]
+    report = peer_check.build_report(pairs, m, tmp_path, {"cartpole-swingup-ours-0": 60.0}, "cmd", "cpu")
+    assert [(r["task"], r["impl"], r["seed"]) for r in report["runs"]] == \
+        [("cartpole-swingup", "ours", 0), ("cartpole-swingup", "peer", 0)]
+    ours_run, peer_run = report["runs"]
+    assert ours_run["returns"] == {"1000": 80.0} and ours_run["wall_s"] == 60.0 and peer_run["returns"] == {}
+    assert list(report["update_ratio"]) == ["cartpole-swingup"]
+    table = peer_check.markdown({**report, "plot": "p.png"})
+    assert "| cartpole-swingup | ours | 0 | 80.0 | - |" in table and "walker-walk" not in table
