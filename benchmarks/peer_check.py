@@ -234,12 +234,26 @@ def start(cmd: list[str], log: Path) -> subprocess.Popen:
     return subprocess.Popen(cmd, stdout=log.open("a"), stderr=subprocess.STDOUT, env=env, cwd=log.parent)
 
 
-def train_pair(task: str, seed: int, m: Matched, root: Path) -> dict[str, float]:
-    """Train both (side by side) unless already done; returns each one's wall-clock seconds."""
+class Walls:
+    """Training wall-clock seconds per run (`<task>-<impl>-<seed>`), summed over sittings, in
+    `root/wall_s.json`. Saved while the runs train, so a sitting that is killed (a session's end)
+    still counts up to its last save."""
+
+    def __init__(self, root: Path):
+        self.path = root / "wall_s.json"
+        self.seconds: dict[str, float] = json.loads(self.path.read_text()) if self.path.exists() else {}
+
+    def set(self, run: str, seconds: float) -> None:
+        self.seconds[run] = seconds
+        self.path.write_text(json.dumps(self.seconds))
+
+
+def train_pair(task: str, seed: int, m: Matched, root: Path, walls: Walls, poll_s: float = 30.0) -> None:
+    """Train both (side by side) unless already done, adding each one's wall-clock time to `walls`."""
     ours_dir, peer_dir = root / f"{task}-ours-{seed}", root / f"{task}-peer-{seed}"
-    procs, started = {}, time.time()
+    running, started = {}, time.time()
     if not ours_done(ours_dir, m):
-        procs["ours"] = start(ours_command(task, seed, m, ours_dir), root / f"{task}-ours-{seed}.log")
+        running["ours"] = start(ours_command(task, seed, m, ours_dir), root / f"{task}-ours-{seed}.log")
     if not peer_done(peer_dir, m):
         cmd = ["sheeprl", *peer_overrides(task, seed, m, peer_dir)]
         ckpts = peer_checkpoints(peer_dir)
@@ -247,14 +261,20 @@ def train_pair(task: str, seed: int, m: Matched, root: Path) -> dict[str, float]
             last = list(ckpts.values())[-1]
             extend_peer(last, m.agent_steps)
             cmd = ["sheeprl", f"checkpoint.resume_from={last}", *cmd[1:]]
-        procs["peer"] = start(cmd, root / f"{task}-peer-{seed}.log")
-    seconds = {}
-    for name, proc in procs.items():
-        if proc.wait() != 0:
-            raise RuntimeError(f"{name} training of {task} seed {seed} failed (exit {proc.returncode}); "
-                               f"see {root / f'{task}-{name}-{seed}.log'}")
-        seconds[name] = time.time() - started
-    return seconds
+        running["peer"] = start(cmd, root / f"{task}-peer-{seed}.log")
+    before = {name: walls.seconds.get(f"{task}-{name}-{seed}", 0.0) for name in running}
+    while running:
+        for name, proc in list(running.items()):
+            code = proc.poll()
+            walls.set(f"{task}-{name}-{seed}", before[name] + time.time() - started)
+            if code is None:
+                continue
+            del running[name]
+            if code != 0:
+                raise RuntimeError(f"{name} training of {task} seed {seed} failed (exit {code}); "
+                                   f"see {root / f'{task}-{name}-{seed}.log'}")
+        if running:
+            time.sleep(poll_s)
 
 
 def ours_curve(logdir: Path) -> dict[int, float]:
@@ -486,23 +506,20 @@ def main(argv: list[str] | None = None) -> None:
                 eval_every=args.eval_every, eval_episodes=args.eval_episodes, sizes=args.sizes, replay=args.replay)
     root = Path(args.root).resolve()
     root.mkdir(parents=True, exist_ok=True)
-    walls_path = root / "wall_s.json"
-    walls = json.loads(walls_path.read_text()) if walls_path.exists() else {}
+    walls = Walls(root)
     # Seed-major: every task gets its first seed before any gets a second, and the report is rewritten
     # after each pair, so a campaign stopped part-way still has both tasks and what it finished.
     pairs = [(task, seed) for seed in args.seeds for task in args.tasks]
 
     def write() -> None:
-        report = build_report(pairs, m, root, walls, command_line("peer_check.py", argv), cpu_name())
+        report = build_report(pairs, m, root, walls.seconds, command_line("peer_check.py", argv), cpu_name())
         report["plot"] = f"{Path(args.out).name}.png" if args.out else None
         out = write_report(args.out, report, markdown(report))
         if out is not None:
             plot(report, out.with_suffix(".png"))
 
     for task, seed in [] if args.no_train else pairs:
-        for name, s in train_pair(task, seed, m, root).items():
-            walls[f"{task}-{name}-{seed}"] = walls.get(f"{task}-{name}-{seed}", 0.0) + s   # summed over sittings
-            walls_path.write_text(json.dumps(walls))
+        train_pair(task, seed, m, root, walls)
         write()
     if args.no_train:
         write()

@@ -137,3 +137,33 @@ def test_the_report_holds_the_pairs_that_have_started(tmp_path):
     assert list(report["update_ratio"]) == ["cartpole-swingup"]
     table = peer_check.markdown({**report, "plot": "p.png"})
     assert "| cartpole-swingup | ours | 0 | 80.0 | - |" in table and "walker-walk" not in table
+
+
+class FakeRun:
+    """A training process that ends with `code` at its `polls`-th poll."""
+
+    def __init__(self, polls: int, code: int = 0):
+        self.polls, self.code = polls, code
+
+    def poll(self) -> int | None:
+        self.polls -= 1
+        return self.code if self.polls <= 0 else None
+
+
+def test_wall_clock_adds_up_over_sittings_and_a_failed_run_is_named(tmp_path, monkeypatch):
+    runs = {"ours": lambda: FakeRun(3), "peer": lambda: FakeRun(1)}
+    monkeypatch.setattr(peer_check, "start", lambda cmd, log: runs["peer" if cmd[0] == "sheeprl" else "ours"]())
+    clock = iter(range(0, 10_000, 10))   # every reading of the clock is 10 s after the last
+    monkeypatch.setattr(peer_check.time, "time", lambda: float(next(clock)))
+    monkeypatch.setattr(peer_check.time, "sleep", lambda s: None)
+    m = peer_check.Matched(agent_steps=2000, eval_every=1000)
+    (tmp_path / "wall_s.json").write_text(json.dumps({"cartpole-swingup-ours-0": 100.0}))   # an earlier sitting
+    peer_check.train_pair("cartpole-swingup", 0, m, tmp_path, peer_check.Walls(tmp_path))
+    # start at 0; poll 1 at 10 (ours) and 20 (peer, done); ours at 30, and done at 40
+    assert json.loads((tmp_path / "wall_s.json").read_text()) == \
+        {"cartpole-swingup-ours-0": 140.0, "cartpole-swingup-peer-0": 20.0}
+    runs["peer"] = lambda: FakeRun(2, code=3)
+    with pytest.raises(RuntimeError, match="peer training of cartpole-swingup seed 1 failed"):
+        peer_check.train_pair("cartpole-swingup", 1, m, tmp_path, peer_check.Walls(tmp_path))
+    # the failed run's time up to its end is saved too
+    assert "cartpole-swingup-peer-1" in json.loads((tmp_path / "wall_s.json").read_text())
