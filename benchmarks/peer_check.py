@@ -44,6 +44,7 @@ import sys
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from statistics import fmean
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from report import command_line, write_report  # noqa: E402
@@ -518,10 +519,11 @@ def main(argv: list[str] | None = None) -> None:
         if out is not None:
             plot(report, out.with_suffix(".png"))
 
-    for task, seed in [] if args.no_train else pairs:
-        train_pair(task, seed, m, root, walls)
-        write()
     if args.no_train:
+        write()
+        return
+    for task, seed in pairs:
+        train_pair(task, seed, m, root, walls)
         write()
 
 
@@ -543,9 +545,9 @@ def build_report(pairs: list[tuple[str, int]], m: Matched, root: Path, walls: di
                          "traces": {name: {str(k): v for k, v in t.items()} for name, t in traces[impl].items()}})
     ratio = {}
     for task in dict.fromkeys(r["task"] for r in runs):
-        total = {impl: [r["update_s"] for r in runs if r["task"] == task and r["impl"] == impl]
-                 for impl in IMPLEMENTATIONS}
-        ratio[task] = (sum(total["peer"]) / len(total["peer"])) / (sum(total["ours"]) / len(total["ours"]))
+        mean = {impl: fmean(r["update_s"] for r in runs if r["task"] == task and r["impl"] == impl)
+                for impl in IMPLEMENTATIONS}
+        ratio[task] = mean["peer"] / mean["ours"]
     return {"command": command, "cpu": cpu, "matched": asdict(m), "net": m.net, "replay_ratio": m.replay_ratio,
             "eval_steps": m.eval_steps(), "step_unit": "agent steps (env steps = 2x)",
             "runs": runs, "update_ratio": ratio}
