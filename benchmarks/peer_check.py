@@ -44,7 +44,7 @@ import sys
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from statistics import fmean
+from statistics import fmean, stdev
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from report import command_line, write_report  # noqa: E402
@@ -433,6 +433,19 @@ def markdown(report: dict) -> str:
         for name in TRACES:
             cells = [f"{v:.2f}" if (v := trace_at(r["traces"][name], s)) is not None else "-" for s in report["eval_steps"]]
             lines.append(f"| {r['task']} | {r['seed']} | {name} | {r['impl']} | " + " | ".join(cells) + " |")
+    span = 10_000   # agent steps
+    last = max(report["eval_steps"])
+    lines += ["", f"The training episodes' return, mean ± standard error (episodes) per {2 * span // 1000}k env steps:",
+              "", "| task | seed | implementation | " + " | ".join(
+                  f"{2 * a // 1000}-{2 * (a + span) // 1000}k" for a in range(0, last, span)) + " |",
+              "|---|---:|---|" + "---:|" * len(range(0, last, span))]
+    for r in report["runs"]:
+        trace = {int(k): v for k, v in r["traces"]["train_return"].items()}
+        cells = []
+        for a in range(0, last, span):
+            x = [v for k, v in trace.items() if a < k <= a + span]
+            cells.append(f"{fmean(x):.1f} ± {stdev(x) / len(x) ** 0.5:.1f} ({len(x)})" if len(x) > 1 else "-")
+        lines.append(f"| {r['task']} | {r['seed']} | {r['impl']} | " + " | ".join(cells) + " |")
     lines += ["", f"![returns]({report['plot']})", ""]
     return "\n".join(lines)
 
