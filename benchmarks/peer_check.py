@@ -238,15 +238,21 @@ def start(cmd: list[str], log: Path) -> subprocess.Popen:
 class Walls:
     """Training wall-clock seconds per run (`<task>-<impl>-<seed>`), summed over sittings, in
     `root/wall_s.json`. Saved while the runs train, so a sitting that is killed (a session's end)
-    still counts up to its last save."""
+    still counts up to its last save. Each save merges into what the file holds then, so campaigns
+    of different seeds may share a root and run at the same time."""
 
     def __init__(self, root: Path):
         self.path = root / "wall_s.json"
-        self.seconds: dict[str, float] = json.loads(self.path.read_text()) if self.path.exists() else {}
+
+    @property
+    def seconds(self) -> dict[str, float]:
+        return json.loads(self.path.read_text()) if self.path.exists() else {}
 
     def set(self, run: str, seconds: float) -> None:
-        self.seconds[run] = seconds
-        self.path.write_text(json.dumps(self.seconds))
+        merged = {**self.seconds, run: seconds}
+        tmp = self.path.with_suffix(f".{os.getpid()}.tmp")   # atomic: the other campaign may read it now
+        tmp.write_text(json.dumps(merged))
+        tmp.replace(self.path)
 
 
 def train_pair(task: str, seed: int, m: Matched, root: Path, walls: Walls, poll_s: float = 30.0) -> None:

@@ -167,3 +167,12 @@ def test_wall_clock_adds_up_over_sittings_and_a_failed_run_is_named(tmp_path, mo
         peer_check.train_pair("cartpole-swingup", 1, m, tmp_path, peer_check.Walls(tmp_path))
     # the failed run's time up to its end is saved too
     assert "cartpole-swingup-peer-1" in json.loads((tmp_path / "wall_s.json").read_text())
+
+
+def test_two_campaigns_sharing_a_root_keep_each_others_walls(tmp_path):
+    first, second = peer_check.Walls(tmp_path), peer_check.Walls(tmp_path)   # e.g. seed 0 and seed 1 at once
+    first.set("walker-walk-ours-0", 10.0)
+    second.set("walker-walk-ours-1", 20.0)
+    first.set("walker-walk-ours-0", 30.0)
+    assert json.loads((tmp_path / "wall_s.json").read_text()) == {"walker-walk-ours-0": 30.0, "walker-walk-ours-1": 20.0}
+    assert list(tmp_path.iterdir()) == [tmp_path / "wall_s.json"]   # no temporary file left behind
