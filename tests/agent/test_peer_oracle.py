@@ -3,8 +3,8 @@
 benchmarks/peer_check.py compares whole training runs with sheeprl's DreamerV3 (the `peer` extra).
 These tests compare the parts that decide what the agent learns from a batch, calling the peer's
 own functions and modules on identical inputs: the lambda returns, the return normaliser, the
-two-hot critic distribution, KL balancing with free nats, the image encoder, decoder and loss, a
-filtering step of the RSSM, and the actor and critic losses of one trajectory with the same
+two-hot critic distribution, KL balancing with free nats, the image encoder, decoder and loss, the
+reward and continue heads and how the world-model loss sums its terms, a filtering step of the RSSM, and the actor and critic losses of one trajectory with the same
 weights (their values and gradients). A mismatch here names the piece where the two
 implementations learn differently; a gap between whole runs cannot.
 
@@ -29,7 +29,8 @@ from sheeprl.algos.dreamer_v3.dreamer_v3 import actor_loss, critic_loss  # noqa:
 from sheeprl.algos.dreamer_v3.loss import reconstruction_loss  # noqa: E402
 from sheeprl.algos.dreamer_v3.utils import Moments, compute_lambda_values  # noqa: E402
 from sheeprl.models.models import MLP, LayerNorm  # noqa: E402
-from sheeprl.utils.distribution import MSEDistribution, TwoHotEncodingDistribution  # noqa: E402
+from sheeprl.utils.distribution import BernoulliSafeMode, MSEDistribution, TwoHotEncodingDistribution  # noqa: E402
+from torch.distributions import Independent  # noqa: E402
 
 from cpp_mujoco.agent import (  # noqa: E402
     RSSM,
@@ -42,8 +43,8 @@ from cpp_mujoco.agent import (  # noqa: E402
     Trajectory,
     lambda_return,
 )
-from cpp_mujoco.agent.distributions import MSE, TwoHot, symlog_bins  # noqa: E402
-from cpp_mujoco.agent.networks import ConvDecoder, ConvEncoder  # noqa: E402
+from cpp_mujoco.agent.distributions import MSE, Bernoulli, TwoHot, symlog_bins  # noqa: E402
+from cpp_mujoco.agent.networks import ConvDecoder, ConvEncoder, Head  # noqa: E402
 from cpp_mujoco.agent.rssm import Latent, kl_loss  # noqa: E402
 
 torch.set_num_threads(1)
@@ -259,3 +260,44 @@ def test_actor_and_critic_losses_match_peer():
         params = [p for m in mine for p in m.parameters()]
         for g_ours, g_peer in zip(torch.autograd.grad(a, params), torch.autograd.grad(b, list(theirs.parameters()))):
             torch.testing.assert_close(g_ours, g_peer, rtol=1e-4, atol=1e-6)
+
+
+def test_reward_and_continue_heads_and_the_world_model_loss_match_peer():
+    """Same weights, same features: the reward head's two-hot loss, the continue head's Bernoulli
+    loss, and the world-model loss that sums them with the image and KL terms (Eq. 5 of DreamerV3)."""
+    torch.manual_seed(10)
+    mlp = MLPConfig(2, 32)
+    reward, cont = Head(F, BINS, mlp, zero_init=True), Head(F, 1, mlp)
+    assert not reward.out.weight.any()   # zero-initialised, as the peer's Hafner init
+    with torch.no_grad():
+        reward.out.weight.normal_(0, 0.3)   # so that its predictions vary
+    perturb_norms(reward)
+    perturb_norms(cont)
+    peer = [MLP(F, out, [mlp.units] * mlp.layers, activation=nn.SiLU, layer_args={"bias": False},
+                norm_layer=LayerNorm, norm_args={"eps": 1e-3, "normalized_shape": mlp.units}) for out in (BINS, 1)]
+    copy_weights([reward], peer[0])
+    copy_weights([cont], peer[1])
+
+    gen = torch.Generator().manual_seed(11)
+    feat = torch.randn(N, H, F, generator=gen)
+    rewards = torch.randn(N, H, generator=gen) * torch.logspace(-2, 2, H)   # rewards of many magnitudes
+    terminated = (torch.rand(N, H, generator=gen) > 0.7).float()
+    recon = torch.rand(N, H, generator=gen) * 50   # an image term's -log p; both add it as given
+    post_logits, prior_logits = (torch.randn(N, H, 4, 8, generator=gen) for _ in range(2))
+
+    ours_reward = -TwoHot(reward(feat), symlog_bins(BINS)).log_prob(rewards)
+    ours_cont = -Bernoulli(cont(feat)).log_prob(1 - terminated)
+    kl, _ = kl_loss(Latent(None, None, post_logits.log_softmax(-1)), Latent(None, None, prior_logits.log_softmax(-1)),
+                    1.0, 0.5, 0.1)
+    ours_total = recon.mean() + ours_reward.mean() + ours_cont.mean() + kl.mean()   # WorldModel.loss, unit scales
+
+    image = SimpleNamespace(log_prob=lambda x: -x)
+    pr = TwoHotEncodingDistribution(peer[0](time_major(feat)), dims=1)
+    pc = Independent(BernoulliSafeMode(logits=peer[1](time_major(feat))), 1)
+    total, _, _, peer_reward, _, peer_cont = reconstruction_loss(
+        {"rgb": image}, {"rgb": time_major(recon).squeeze(-1)}, pr, time_major(rewards),
+        prior_logits.transpose(0, 1), post_logits.transpose(0, 1), kl_dynamic=0.5, kl_representation=0.1,
+        kl_free_nats=1.0, pc=pc, continue_targets=time_major(1 - terminated), continue_scale_factor=1.0)
+    torch.testing.assert_close(time_major(ours_reward).squeeze(-1), -pr.log_prob(time_major(rewards)))
+    torch.testing.assert_close(time_major(ours_cont).squeeze(-1), -pc.log_prob(time_major(1 - terminated)))
+    torch.testing.assert_close((ours_reward.mean(), ours_cont.mean(), ours_total), (peer_reward, peer_cont, total))

@@ -66,6 +66,44 @@ def test_peer_overrides_are_valid_keys_of_the_installed_peer(tmp_path):
     assert cfg.env.wrapper.task_name == "swingup" and cfg.algo.replay_ratio == m.replay_ratio
 
 
+def test_the_settings_neither_is_given_are_the_same(tmp_path):
+    """What peer_check does not pass (optimisers, gradient clipping, KL balancing, imagination, the
+    actor's std range, the return normaliser, the slow critic) is each side's own default; this
+    holds them equal, so a default changed on either side fails here."""
+    pytest.importorskip("sheeprl")
+    from pathlib import Path
+
+    import sheeprl
+    from hydra import compose, initialize_config_dir
+
+    m = peer_check.Matched(sizes="small")
+    with initialize_config_dir(str(Path(sheeprl.__file__).parent / "configs"), version_base="1.3"):
+        algo = compose("config", overrides=peer_check.peer_overrides("walker-walk", 0, m, tmp_path / "p")).algo
+    result = cli(peer_check.ours_command("walker-walk", 0, m, tmp_path / "ours")[1:] + ["--print-config"])
+    assert result.returncode == 0, result.stderr
+    agent = json.loads(result.stdout)["agent"]
+    wm, behavior = agent["world_model"], agent["behavior"]
+    for ours, theirs in [(agent["wm_opt"], algo.world_model), (agent["actor_opt"], algo.actor),
+                         (agent["critic_opt"], algo.critic)]:
+        opt = theirs.optimizer
+        assert opt._target_ == "torch.optim.Adam" and opt.weight_decay == 0 and tuple(opt.betas) == (0.9, 0.999)
+        assert (ours["lr"], ours["eps"], ours["clip"]) == (opt.lr, opt.eps, theirs.clip_gradients)
+    assert agent["head_lr_scale"] == 1.0 and algo.world_model.discount_model.learnable
+    assert (wm["dyn_scale"], wm["rep_scale"], wm["free_nats"]) == \
+        (algo.world_model.kl_dynamic, algo.world_model.kl_representation, algo.world_model.kl_free_nats)
+    assert (wm["rssm"]["unimix"], wm["bins"]) == (algo.unimix, algo.world_model.reward_model.bins)
+    assert (behavior["horizon"], behavior["lam"]) == (algo.horizon, algo.lmbda)
+    # sheeprl's gamma is 1 - 1/333, ours DreamerV3's 0.997: the effective horizons differ by 0.3 steps
+    assert behavior["gamma"] == pytest.approx(algo.gamma, abs=1e-5)
+    assert (behavior["entropy"], behavior["actor_min_std"], behavior["actor_max_std"]) == \
+        (algo.actor.ent_coef, algo.actor.min_std, algo.actor.max_std)
+    moments = algo.actor.moments
+    assert (behavior["return_low"], behavior["return_high"], 1 - behavior["return_rate"], behavior["return_max_scale"]) \
+        == (moments.percentile.low, moments.percentile.high, moments.decay, moments.max)
+    assert (behavior["slow_critic_rate"], behavior["slow_critic_every"], behavior["critic"]["units"]) == \
+        (algo.critic.tau, algo.critic.per_rank_target_network_update_freq, algo.critic.dense_units)
+
+
 def test_our_curve_and_update_time_come_from_the_run_files(tmp_path):
     rows = [
         {"step": 500, "kind": "train", "counters/updates": 0},
