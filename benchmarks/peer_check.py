@@ -30,7 +30,14 @@ its TensorBoard `Time/sps_train`, both measured in the same side-by-side runs.
 A killed run picks up where it stopped: ours resumes its run directory, the peer its last
 checkpoint (`checkpoint.resume_from`); finished runs are not trained again. A larger
 `--agent-steps` trains finished runs on, so a budget longer than one sitting is reached over
-several (give `--replay` the replay size the runs started with: both keep it).
+several (give `--replay` the replay size the runs started with: both keep it). Campaigns of
+different seeds may share a `--root` and run at once (their wall-clock files merge), but four
+trainings on two cores take about 1.45x the time of two and two: run one pair at a time.
+
+What it costs on a 2-core CPU (`small` sizes): a walker-walk pair of 25k agent steps at train ratio
+32 trains in 54 min (ours) and 64 min (the peer) side by side, and each of the peer's checkpoints
+then takes about 9 min to play its 10 episodes: sheeprl's DMC wrapper renders every physics
+frame with a new camera, where ours renders once per agent step.
 """
 
 from __future__ import annotations
@@ -443,7 +450,7 @@ def markdown(report: dict) -> str:
     last = max(report["eval_steps"])
     lines += ["", f"The training episodes' return, mean ± standard error (episodes) per {2 * span // 1000}k env steps:",
               "", "| task | seed | implementation | " + " | ".join(
-                  f"{2 * a // 1000}-{2 * (a + span) // 1000}k" for a in range(0, last, span)) + " |",
+                  f"{2 * a // 1000}-{2 * min(a + span, last) // 1000}k" for a in range(0, last, span)) + " |",
               "|---|---:|---|" + "---:|" * len(range(0, last, span))]
     for r in report["runs"]:
         trace = {int(k): v for k, v in r["traces"]["train_return"].items()}
