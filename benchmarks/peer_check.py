@@ -31,13 +31,13 @@ A killed run picks up where it stopped: ours resumes its run directory, the peer
 checkpoint (`checkpoint.resume_from`); finished runs are not trained again. A larger
 `--agent-steps` trains finished runs on, so a budget longer than one sitting is reached over
 several (give `--replay` the replay size the runs started with: both keep it). Campaigns of
-different seeds may share a `--root` and run at once (their wall-clock files merge), but four
-trainings on two cores take about 1.45x the time of two and two: run one pair at a time.
+different seeds may share a `--root` and run at once (their wall-clock files merge), but on two
+cores four trainings at once were seen to update more slowly than the 2x that sharing explains:
+run one pair at a time.
 
-What it costs on a 2-core CPU (`small` sizes): a walker-walk pair of 25k agent steps at train ratio
-32 trains in 54 min (ours) and 64 min (the peer) side by side, and each of the peer's checkpoints
-then takes about 9 min to play its 10 episodes: sheeprl's DMC wrapper renders every physics
-frame with a new camera, where ours renders once per agent step.
+The peer's evaluation is the slow part of a report: sheeprl's DMC wrapper renders every physics
+frame with a new camera, where ours renders once per agent step. What a walker-walk pair took:
+docs/experiments/2026-12-23-peer-check-walker.md.
 """
 
 from __future__ import annotations

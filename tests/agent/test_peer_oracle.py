@@ -4,8 +4,9 @@ benchmarks/peer_check.py compares whole training runs with sheeprl's DreamerV3 (
 These tests compare the parts that decide what the agent learns from a batch, calling the peer's
 own functions and modules on identical inputs: the lambda returns, the return normaliser, the
 two-hot critic distribution, KL balancing with free nats, the image encoder, decoder and loss, the
-reward and continue heads and how the world-model loss sums its terms, a filtering step of the RSSM, and the actor and critic losses of one trajectory with the same
-weights (their values and gradients). A mismatch here names the piece where the two
+reward and continue heads and how the world-model loss sums its terms, a filtering step of the
+RSSM, and the actor and critic losses of one trajectory with the same weights (their values and
+gradients). A mismatch here names the piece where the two
 implementations learn differently; a gap between whole runs cannot.
 
 The dev extra installs the peer; without it these tests are skipped."""

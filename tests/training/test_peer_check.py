@@ -49,17 +49,22 @@ def test_peer_overrides_carry_the_same_numbers(tmp_path):
     assert o["env.action_repeat"] == "2" and o["num_threads"] == "1"
 
 
-def test_peer_overrides_are_valid_keys_of_the_installed_peer(tmp_path):
-    """Composes sheeprl's own config with the overrides, so a renamed key fails here, not an hour in."""
+def composed_peer_config(task: str, m, tmp_path):
+    """sheeprl's own config for `task`, composed with peer_check's overrides."""
     pytest.importorskip("sheeprl")
     from pathlib import Path
 
     import sheeprl
     from hydra import compose, initialize_config_dir
 
-    m = peer_check.Matched(sizes="small")
     with initialize_config_dir(str(Path(sheeprl.__file__).parent / "configs"), version_base="1.3"):
-        cfg = compose("config", overrides=peer_check.peer_overrides("cartpole-swingup", 0, m, tmp_path / "p"))
+        return compose("config", overrides=peer_check.peer_overrides(task, 0, m, tmp_path / "p"))
+
+
+def test_peer_overrides_are_valid_keys_of_the_installed_peer(tmp_path):
+    """Composes sheeprl's own config with the overrides, so a renamed key fails here, not an hour in."""
+    m = peer_check.Matched(sizes="small")
+    cfg = composed_peer_config("cartpole-swingup", m, tmp_path)
     n = m.net
     assert cfg.algo.world_model.discrete_size == n["classes"] and cfg.algo.world_model.stochastic_size == n["stoch"]
     assert cfg.algo.world_model.encoder.cnn_channels_multiplier == n["cnn_depth"] and cfg.algo.dense_units == n["units"]
@@ -70,15 +75,8 @@ def test_the_settings_neither_is_given_are_the_same(tmp_path):
     """What peer_check does not pass (optimisers, gradient clipping, KL balancing, imagination, the
     actor's std range, the return normaliser, the slow critic) is each side's own default; this
     holds them equal, so a default changed on either side fails here."""
-    pytest.importorskip("sheeprl")
-    from pathlib import Path
-
-    import sheeprl
-    from hydra import compose, initialize_config_dir
-
     m = peer_check.Matched(sizes="small")
-    with initialize_config_dir(str(Path(sheeprl.__file__).parent / "configs"), version_base="1.3"):
-        algo = compose("config", overrides=peer_check.peer_overrides("walker-walk", 0, m, tmp_path / "p")).algo
+    algo = composed_peer_config("walker-walk", m, tmp_path).algo
     result = cli(peer_check.ours_command("walker-walk", 0, m, tmp_path / "ours")[1:] + ["--print-config"])
     assert result.returncode == 0, result.stderr
     agent = json.loads(result.stdout)["agent"]
