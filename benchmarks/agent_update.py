@@ -60,9 +60,10 @@ def make_batch(agent_name: str, agent, b: int, t: int, rng) -> dict:
     batch.update(affordance=rng.integers(0, 256, (b, t, 64, 64, 1), dtype=np.uint8),
                  zoom_rgb=rng.integers(0, 256, (b, t, 64, 64, 3), dtype=np.uint8),
                  zoom_affordance=rng.integers(0, 256, (b, t, 64, 64, 1), dtype=np.uint8),
-                 jump=jump, jump_mask=np.ones((b, t), np.float32), long_mask=jump.copy(),
+                 jump=jump, jump_mask=np.ones((b, t), np.float32), zoom_mask=jump.copy(), long_mask=jump.copy(),
                  delta=rng.integers(1, 30, (b, t)).astype(np.float32), long_return=rng.random((b, t), dtype=np.float32),
-                 intrinsic=0.01 * rng.random((b, t), dtype=np.float32))
+                 intrinsic=0.01 * rng.random((b, t), dtype=np.float32),
+                 zoom_intrinsic=0.01 * jump * rng.random((b, t), dtype=np.float32))
     if agent_name != "ls_imagine":
         cond = agent.config.behavior.cond_dim   # [φ, c]: 3 + the memory context's size
         batch.update(wm_cond=np.eye(3, dtype=np.float32)[rng.integers(0, 3, (b, t))],

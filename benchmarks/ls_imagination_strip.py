@@ -94,7 +94,8 @@ def collect(episodes: int, max_steps: int, seed: int, gamma: float) -> dict[str,
         intrinsic = IntrinsicReward() if HAVE_SCORE else None
         base = labeler.index if labeler is not None else 0
         keys = ("rgb", "affordance", "zoom_rgb", "zoom_affordance", "inventory", "action", "reward", "is_first",
-                "is_terminal", "jump", "delta", "long_return", "long_mask", "intrinsic", "score", "zoom_score")
+                "is_terminal", "jump", "zoom_mask", "delta", "long_return", "long_mask", "intrinsic",
+                "zoom_intrinsic", "score", "zoom_score")
         ep_rows = {k: [] for k in keys}
         action, reward, best, done, terminated, t = 0, 0.0, 0.0, False, False, 0
         while t < max_steps:
@@ -103,6 +104,7 @@ def collect(episodes: int, max_steps: int, seed: int, gamma: float) -> dict[str,
             z_rgb, z_m = zoom(obs["rgb"], m)
             s_z = score_of(z_m)
             if intrinsic is not None:
+                previous = intrinsic.best.copy()
                 r_int = float(intrinsic.step(s))
             else:
                 r_int = 0.01 * s if s > best else 0.0
@@ -110,15 +112,17 @@ def collect(episodes: int, max_steps: int, seed: int, gamma: float) -> dict[str,
             step = dict(rgb=obs["rgb"], affordance=affordance_channel(m),
                         zoom_rgb=z_rgb, zoom_affordance=affordance_channel(z_m), inventory=obs["inventory"],
                         action=action, reward=float(reward), is_first=t == 0, is_terminal=terminated,
-                        jump=0.0, delta=1.0, long_return=0.0, long_mask=0.0, intrinsic=r_int,
-                        score=s, zoom_score=s_z)
+                        jump=0.0, zoom_mask=0.0, delta=1.0, long_return=0.0, long_mask=0.0, intrinsic=r_int,
+                        zoom_intrinsic=0.0, score=s, zoom_score=s_z)
             for k in keys:
                 ep_rows[k].append(step[k])
             if labeler is not None:
                 p = float(concentration(m))
                 res = labeler.push(score=s, concentration=p, reward=step["reward"], intrinsic=r_int,
                                    zoom_score=s_z if labeler.wants_zoom(p) else None, centred=peak_near_centre(m))
-                ep_rows["jump"][t] = float(res.jump)
+                ep_rows["jump"][t], ep_rows["zoom_mask"][t] = float(res.jump), float(res.is_zoomed)
+                if intrinsic is not None:
+                    ep_rows["zoom_intrinsic"][t] = float(intrinsic.zoomed(previous, s, s_z, res.is_zoomed)[0])
                 for r in res.resolved:
                     i = r.index - base
                     ep_rows["delta"][i], ep_rows["long_return"][i], ep_rows["long_mask"][i] = float(r.delta), r.G, 1.0
@@ -137,6 +141,7 @@ def collect(episodes: int, max_steps: int, seed: int, gamma: float) -> dict[str,
                     later = np.nonzero(sc[i + 1:] > zs[i])[0]
                     if len(later):
                         ep_rows["jump"][i], ep_rows["delta"][i], ep_rows["long_mask"][i] = 1.0, later[0] + 1.0, 1.0
+                        ep_rows["zoom_mask"][i] = 1.0
         rows.append({k: np.asarray(v) for k, v in ep_rows.items()})
     env.close()
     return rows

@@ -80,15 +80,16 @@ class IntrinsicReward:
         self.gamma = gamma
         # gated: the episode's best score; potential: the previous frame's score (NaN: none yet)
         self.best = np.full(num_envs, self._start(), dtype=np.float64)
+        # gated: the episode's best rewarded zoomed score (`zoomed`)
+        self.zoom_best = np.zeros(num_envs, dtype=np.float64)
 
     def _start(self) -> float:
         return 0.0 if self.kind == "gated" else np.nan
 
     def reset(self, which=None) -> None:
-        if which is None:
-            self.best[:] = self._start()
-        else:
-            self.best[np.asarray(which)] = self._start()
+        which = slice(None) if which is None else np.asarray(which)
+        self.best[which] = self._start()
+        self.zoom_best[which] = 0.0
 
     def step(self, score):
         s = np.asarray(score, dtype=np.float64)
@@ -105,27 +106,57 @@ class IntrinsicReward:
 
     __call__ = step
 
-    def stream(self, scores: np.ndarray, is_first: np.ndarray) -> np.ndarray:
+    def zoomed(self, previous: np.ndarray, score, zoom_score, zoomed) -> np.ndarray:
+        """LS-Imagine's ``intrinsic_on_zoomed``: the reward of the zoomed frame o'_t, the intrinsic
+        head's target on the zoomed posterior. Call after :meth:`step` for the same frames, with
+        ``previous`` the ``best`` array from before that step; ``(num_envs,)`` arrays, 0 where not
+        ``zoomed``.
+
+        gated: ``scale * s'_t`` where s'_t beats both the episode's best score (s_t included) and
+        the episode's best rewarded zoomed score, which it then becomes. potential: the same
+        shaping on the zoomed frame, ``scale * (gamma * s'_t - s_{t-1})``, 0 on an episode's first."""
+        s = np.asarray(score, dtype=np.float64).reshape(self.num_envs)
+        z = np.asarray(zoom_score, dtype=np.float64).reshape(self.num_envs)
+        on = np.asarray(zoomed, dtype=bool).reshape(self.num_envs)
+        previous = np.asarray(previous, dtype=np.float64).reshape(self.num_envs)
+        if self.kind == "gated":
+            better = on & (z > np.maximum(previous, s)) & (z > self.zoom_best)
+            self.zoom_best = np.where(better, z, self.zoom_best)
+            return np.where(better, self.scale * z, 0.0)
+        return np.where(on & ~np.isnan(previous), self.scale * (self.gamma * z - previous), 0.0)
+
+    def stream(self, scores: np.ndarray, is_first: np.ndarray, zoom_scores: np.ndarray | None = None,
+               zoomed: np.ndarray | None = None):
         """The rewards of ``num_envs`` recorded streams ``(num_envs, T)``, as :meth:`step` gave them
         live: the state is reset where ``is_first`` and before the first step, so a stream that
-        starts mid-episode (a wrapped replay ring) gets the episode-start reward there."""
+        starts mid-episode (a wrapped replay ring) gets the episode-start reward there. With
+        ``zoom_scores`` and ``zoomed`` (same shape) also the zoomed frames' rewards (:meth:`zoomed`):
+        returns ``(rewards, zoom_rewards)``."""
         scores = np.asarray(scores, dtype=np.float64).reshape(self.num_envs, -1)
         is_first = np.asarray(is_first, dtype=bool).reshape(scores.shape)
         self.reset()
         out = np.empty_like(scores)
+        zoom_out = np.zeros_like(scores)
         for t in range(scores.shape[1]):
             self.reset(is_first[:, t])
+            previous = self.best.copy()
             out[:, t] = self.step(scores[:, t])
-        return out
+            if zoom_scores is not None:
+                zoom_out[:, t] = self.zoomed(previous, scores[:, t], np.asarray(zoom_scores)[:, t],
+                                             np.asarray(zoomed)[:, t])
+        return out if zoom_scores is None else (out, zoom_out)
 
     def state_dict(self) -> dict:
-        return {"best": self.best.copy(), "scale": self.scale, "kind": self.kind, "gamma": self.gamma}
+        return {"best": self.best.copy(), "zoom_best": self.zoom_best.copy(), "scale": self.scale,
+                "kind": self.kind, "gamma": self.gamma}
 
     def load_state_dict(self, d: dict) -> None:
         kind = d.get("kind", "gated")           # checkpoints from before "potential" existed
         if kind != self.kind:
             raise ValueError(f"intrinsic reward state is {kind!r}, this one is {self.kind!r}")
         self.best = np.array(d["best"], dtype=np.float64)
+        # Checkpoints from before zoomed rewards: a resumed run restarts its episodes anyway.
+        self.zoom_best = np.array(d.get("zoom_best", np.zeros_like(self.best)), dtype=np.float64)
         self.scale = float(d["scale"])
         self.gamma = float(d.get("gamma", self.gamma))
 

@@ -29,7 +29,9 @@ Definitions (index i counts this env's pushes, across episodes, from 0):
   (the peak near the centre); with a CPP decision, ``jump_i = decision and is_zoomed_i`` (Eq. 12
   already asks for a centred peak). The gate keeps a zoom that shows barely more of the target
   than the frame itself from becoming a jump that "arrives" on the next step (Δ = 1).
-- ``Delta_i`` for a jump: the smallest ``k >= 1`` with ``s_{i+k} > s'_i`` (strictly); when
+- ``Delta_i`` for a zoomed step (``is_zoomed_i``, centred or not: LS-Imagine trains the jump
+  transition and its Delta and G heads on every zoomed step, and the jump head on ``jump_i``):
+  the smallest ``k >= 1`` with ``s_{i+k} > s'_i`` (strictly); when
   ``k`` reaches ``max_steps`` without that, the label *expires* (``capped=True``): the target
   was never reached, so the caller masks its Delta and G as for a label still pending when its
   episode ends. Training Δ = max_steps there would teach the model jumps that arrive somewhere
@@ -155,7 +157,7 @@ class JumpLabeler:
                                    zoom_score >= score + self.zoomed_std * self.s_stats.std))
         jump = bool(is_zoomed and (centred if self.decision is None else True))
         self.decision = None
-        if jump:
+        if is_zoomed:   # LS-Imagine resolves Δ and G for every zoomed step, centred or not
             self._pending.append((i, float(zoom_score)))
         if not self.past_end:
             self.p_stats.add(float(concentration))

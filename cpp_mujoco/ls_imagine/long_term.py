@@ -9,9 +9,9 @@ observation from f'_t. Extra heads (added by `ls_heads`):
 
   intrinsic    two-hot, target "intrinsic", on f_t, imagined_reward (summed with the extrinsic reward)
   jump         Bernoulli, target "jump", on f_t, masked by "jump_mask"
-  delta        two-hot, target "delta" (Δ), on [f_t, f'_t], masked by "long_mask"
-  long_return  two-hot, target "long_return" (G, a discount-weighted *mean*), on [f_t, f'_t],
-               masked by "long_mask"
+  delta        two-hot, target "delta" (Δ), on [f_t, f'_t] of the zoomed rows, masked by "long_mask"
+  long_return  two-hot, target "long_return" (G, a discount-weighted *mean*), on [f_t, f'_t] of the
+               zoomed rows, masked by "long_mask"
 
 Batch contract additions (arrays (B, T, ...), on top of the core's, see `agent.py`):
 
@@ -19,34 +19,41 @@ Batch contract additions (arrays (B, T, ...), on top of the core's, see `agent.p
                      key; the encoder concatenates it with "rgb" as a 4th image channel and the
                      decoder reconstructs it (it is in the agent's obs space: `with_affordance`)
   "zoom_<key>"       for every image key: the zoomed observation, "zoom_rgb" uint8 (B, T, H, W, 3)
-                     and "zoom_affordance" uint8 (B, T, H, W, 1) (M'_t); any values where long_mask
+                     and "zoom_affordance" uint8 (B, T, H, W, 1) (M'_t); any values where zoom_mask
                      is 0. Vector keys (inventory) of o'_t are those of o_t.
   "jump"             float (B, T): jump label j_t (1 = jumpy transition from step t)
   "jump_mask"        float/bool (B, T): where the jump label is valid (default: all ones)
+  "zoom_mask"        float/bool (B, T): the zoomed rows, LS-Imagine's `is_zoomed`: a zoomed
+                     observation was taken and passed the zoomed-score gate (default: "jump");
+                     trains the long-term transition, the zoomed reconstruction and the heads on f'_t
   "delta"            float (B, T): Δ_t >= 1, steps the jump spans
   "long_return"      float (B, T): G_t, the discount-weighted mean of (r + r_int) inside the jump
-  "long_mask"        float/bool (B, T): where Δ, G and the zoomed observation are resolved, i.e.
-                     jump steps with resolved labels (default: "jump" itself); trains the long-term
-                     transition, the zoomed reconstruction and the Δ / G heads
+  "long_mask"        float/bool (B, T): zoomed rows whose Δ and G resolved (LS-Imagine's
+                     `is_calculated`; default: "zoom_mask"); masks only the Δ and G heads
   "intrinsic"        float (B, T): intrinsic reward received on arriving at obs t
+  "zoom_intrinsic"   float (B, T): the intrinsic reward of the zoomed frame (LS-Imagine's
+                     `intrinsic_on_zoomed`), the intrinsic head's target on f'_t (with that head)
 
 Masked labels (mask 0) contribute exactly nothing: they are replaced by 0 before the loss (so
 NaN placeholders are fine) and their terms are multiplied by 0. The global "loss_mask" of the core
 also masks every long-term term.
 
-  L = L_core + long_kl_scale * KL-balance(q(z'|h', e') || p(z'|s_t, jump)) + zoom_recon_scale * recon(o'_t)
-             + zoom_heads_scale * sum_heads -ln p(y'_t | f'_t)
+The B*T ordinary rows and the R zoomed rows form one batch and the loss is its mean
+(`LongTermWorldModel.loss`, as LS-Imagine's `WorldModel._train`), w = `long_term_branch_weight`:
 
-where the last term trains the single-state heads on the zoomed posterior f'_t as LS-Imagine does:
-reward, continue and intrinsic towards the step's own targets, and the jump head towards 0 (a state
-a jump lands in is not itself a jump start, so imagination learns not to chain jumps).
+  L = (sum_rows L_core + sum_zoomed [w * L_branch + KL-balance(q(z'|h', e') || p(z'|s_t, jump))]) / (B*T + R)
+  L_branch = recon(o'_t | f'_t) + sum_heads -ln p(y'_t | f'_t) + long_mask * (-ln p(Δ, G | f_t, f'_t))
+
+The single-state heads on f'_t learn the step's own reward and continue, the zoomed frame's
+intrinsic reward, and jump = 0 (a state a jump lands in is not itself a jump start, so imagination
+learns not to chain jumps).
 """
 
 from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import Callable, Literal
+from typing import Literal
 
 import gymnasium as gym
 import numpy as np
@@ -63,6 +70,15 @@ Tensor = torch.Tensor
 AFFORDANCE_KEY = "affordance"
 ZOOM_PREFIX = "zoom_"
 LABEL_MASKS = {"jump": "jump_mask", "delta": "long_mask", "long_return": "long_mask"}
+
+
+@dataclass(frozen=True)
+class ZoomedPosterior:
+    """The zoomed posteriors s'_t of one batch's zoomed steps, kept for imagination
+    (`LongTermWorldModel.last_zoomed`): LS-Imagine's imagination starts from them too."""
+
+    latent: Latent   # (R, ...) detached posterior states of the zoomed observations
+    rows: Tensor     # (R,) int64: their steps as flat indices into the batch's B * T steps
 
 
 # LSImagineConfig fields that set how the affordance observer scores frames and rewards them, not
@@ -93,6 +109,20 @@ class LSImagineConfig:
     intrinsic_sigma: float = SIGMA_FRAC
     # Mixed imagination: jump where P_jump * (1 - P_end) > jump_threshold.
     jump_threshold: float = 0.5
+    # Stochastic jump (LS-Imagine's configs.yaml `jump_prob`, its models.py `probability_to_bool`):
+    # an imagined state jumps where P_jump (1 - P_end) > jump_threshold AND a uniform draw (torch's
+    # global generator) is below jump_prob; the same rule picks where a sequence branches
+    # (`branch_sequences`). 1: every state past the threshold jumps; 0: no jumps, no branches.
+    jump_prob: float = 0.7
+    # Zoomed starts (LS-Imagine's `start_zoomed`): the zoomed posteriors s'_t of the batch's zoomed
+    # steps (`LongTermWorldModel.last_zoomed`) join the B*T imagination starts, each taking the
+    # conditioning and c_0 of the step it came from. (LS-Imagine adds them only while jump_prob > 0.)
+    zoomed_starts: bool = True
+    # Branched sequences (LS-Imagine's "data augmentation"): after imagining, each sequence whose state
+    # of highest P_jump (1 - P_end) passes the jump rule branches there once: the long-term
+    # transition, one ordinary step, then a full horizon of ordinary imagination, which joins the
+    # actor-critic batch (Δ = 1, G = 0, c_0 = 1, its source sequence's conditioning).
+    branch_sequences: bool = True
     # Predicted Δ is clamped to [1, delta_max] in imagination; a jump label whose target is not
     # reached within delta_max steps expires and is masked (ls_imagine/jump_labels.py).
     delta_max: float = 64.0
@@ -100,13 +130,11 @@ class LSImagineConfig:
     # standard deviations of the score (LS-Imagine's gate; CPP's Eq. 12 decision passes it too).
     # None: no gate (a centred zoom, or CPP's decision alone, is a jump).
     zoomed_std: float | None = 2.0
-    # Weight of the heads' losses on the zoomed posterior s'_t (LS-Imagine's long_term_branch_weight):
-    # reward, continue and intrinsic with the step's own targets, jump with target 0, so nothing
-    # learns to chain a second jump from a state a jump lands in. 0 turns them off.
-    zoom_heads_scale: float = 1.0
-    # Scales of the long-term losses.
-    long_kl_scale: float = 1.0
-    zoom_recon_scale: float = 1.0
+    # LS-Imagine's long_term_branch_weight: the zoomed rows' reconstruction and heads (reward,
+    # continue, intrinsic, jump with target 0, Δ, G) are scaled by it inside the one mean over
+    # ordinary and zoomed rows (`LongTermWorldModel.loss`); their long-term KL is not.
+    long_term_branch_weight: float = 1.0
+    # Scales of the jump, Δ and G heads' losses (as LS-Imagine's per-head loss_scale).
     jump_scale: float = 1.0
     delta_scale: float = 1.0
     long_return_scale: float = 1.0
@@ -123,6 +151,10 @@ class LSImagineConfig:
             raise ValueError(f"ls_imagine.intrinsic_scale must be >= 0, got {self.intrinsic_scale}")
         if not self.intrinsic_sigma > 0:
             raise ValueError(f"ls_imagine.intrinsic_sigma must be > 0, got {self.intrinsic_sigma}")
+        if not 0.0 <= self.jump_prob <= 1.0:
+            raise ValueError(f"ls_imagine.jump_prob must be in [0, 1], got {self.jump_prob}")
+        if not self.long_term_branch_weight >= 0:
+            raise ValueError(f"ls_imagine.long_term_branch_weight must be >= 0, got {self.long_term_branch_weight}")
 
 
 def ls_heads(mlp: MLPConfig, ls: LSImagineConfig, long_term: bool = True) -> tuple[HeadConfig, ...]:
@@ -183,7 +215,8 @@ class LongTermWorldModel(WorldModel):
             assert name in self.head_cfgs, f"LongTermWorldModel needs a {name!r} head (see ls_heads)"
         self.ls = ls
         self.jump_action = num_actions  # the first world-model-only action
-        self._long: dict[str, Tensor] | None = None
+        # The zoomed posteriors of the last `loss` call (None: that batch had no zoomed step).
+        self.last_zoomed: ZoomedPosterior | None = None
 
     # -- inputs -------------------------------------------------------------------------------
     def preprocess(self, obs: dict[str, Tensor]) -> dict[str, Tensor]:
@@ -257,89 +290,95 @@ class LongTermWorldModel(WorldModel):
 
     # -- training -----------------------------------------------------------------------------
     def head_inputs(self, feat: Tensor, data: dict[str, Tensor]) -> dict[str, Tensor]:
-        """Runs the long-term branch once per loss (cached for `loss`) and feeds [f_t, f'_t] to
-        the heads with input_features == 2.
-
-        The branch runs only on the steps whose long_mask is set (jumps are a small fraction of
-        the batch): every other step's long-term terms are multiplied by 0, so skipping them
-        changes no loss or gradient, only the cost (an encoder pass, a posterior step and a
-        decoder pass per step). f'_t is 0 on the skipped steps, where Δ and G are masked out."""
-        long_mask = data["long_mask"] if "long_mask" in data else self._masks(data)["long_mask"]
-        rows = torch.nonzero(long_mask.reshape(-1) > 0).squeeze(-1)
-        post_long, prior_long = self.long_term(feat, data, rows)
-        self._long = {"post": post_long, "prior": prior_long, "rows": rows}
+        """The ordinary rows train the single-state heads only: Δ and G read [f_t, f'_t] and are
+        trained on the zoomed rows (`_zoomed_rows_loss`), as in LS-Imagine."""
         cond = data.get("wm_cond")
-        flat = feat.reshape(-1, feat.shape[-1])
-        feat_long = flat.new_zeros(flat.shape).index_copy(0, rows, post_long.feat()).reshape(feat.shape)
-        out = {}
-        for name in self.heads:
-            if self.head_cfgs[name].input_features == 2:
-                out[name] = self._pair(name, feat, feat_long, cond)
-            else:
-                out[name] = self.head_input(name, feat, cond)
-        return out
-
-    def _zoom_heads_loss(self, post_long: Latent, data: dict[str, Tensor], rows: Tensor, cond: Tensor | None,
-                         mean: Callable[[Tensor], Tensor], metrics: dict[str, Tensor]) -> Tensor:
-        """The single-state heads on the zoomed posterior s'_t (LS-Imagine's long-term branch):
-        each with its step's own target, except the jump head, whose target is 0 there. Returns
-        sum_heads scale * loss; the [f_t, f'_t] heads (Δ, G) are trained in the main loss."""
-        feat = post_long.feat()
-        total = feat.new_zeros(())
-        for name, h in self.head_cfgs.items():
-            if h.input_features != 1:
-                continue
-            target = torch.zeros_like(feat[:, 0]) if name == "jump" else data[h.target].reshape(-1)[rows]
-            nll = -self.head_dist(name, self.head_input(name, feat, cond)).log_prob(target)
-            metrics[f"loss/zoom_{name}"] = mean(nll)
-            total = total + h.scale * metrics[f"loss/zoom_{name}"]
-        return total
+        return {name: self.head_input(name, feat, cond) for name in self.heads
+                if self.head_cfgs[name].input_features == 1}
 
     def _masks(self, data: dict[str, Tensor]) -> dict[str, Tensor]:
-        """Label masks (defaults documented in the module docstring), float (B, T)."""
+        """Label masks (defaults documented in the module docstring), float (B, T). Δ and G are read
+        on zoomed rows only, so long_mask is taken within zoom_mask."""
         ones = torch.ones_like(data["reward"], dtype=torch.float32)
         jump_mask = data["jump_mask"].float() if "jump_mask" in data else ones
-        long_mask = data["long_mask"].float() if "long_mask" in data else data["jump"].float() * jump_mask
-        return {"jump_mask": jump_mask, "long_mask": long_mask}
+        zoom_mask = data["zoom_mask"].float() if "zoom_mask" in data else data["jump"].float() * jump_mask
+        long_mask = data["long_mask"].float() if "long_mask" in data else zoom_mask
+        return {"jump_mask": jump_mask, "zoom_mask": zoom_mask, "long_mask": long_mask * zoom_mask}
+
+    def _zoomed_rows_loss(self, feat: Tensor, data: dict[str, Tensor], rows: Tensor,
+                          metrics: dict[str, Tensor]) -> tuple[Tensor, Tensor]:
+        """LS-Imagine's long-term branch on the zoomed rows (R of the B*T steps): the jump transition
+        s_t -> s'_t trained towards the posterior of (o'_t, M'_t), the reconstruction of o'_t, the
+        single-state heads on f'_t (reward, continue with the step's targets, intrinsic towards
+        "zoom_intrinsic", jump towards 0) and Δ, G on [f_t, f'_t] where long_mask is set.
+        Returns per-row (R,) tensors: (branch terms, long KL); metrics get their means."""
+        post_long, prior_long = self.long_term(feat, data, rows)
+        self.last_zoomed = ZoomedPosterior(post_long.map(lambda x: x.detach()), rows)
+        feat_long = post_long.feat()
+        n = rows.shape[0]
+        pick = lambda x: x.reshape(-1, *x.shape[2:])[rows]  # noqa: E731  (B, T, ...) -> (R, ...)
+        cond = None if data.get("wm_cond") is None else pick(data["wm_cond"]).float()
+
+        kl, parts = kl_loss(post_long, prior_long, self.cfg.free_nats, self.cfg.dyn_scale, self.cfg.rep_scale)
+        metrics["loss/long_kl"] = kl.mean()
+        metrics["long/dyn_kl"] = parts["dyn_kl"].mean()
+        metrics["long/rep_kl"] = parts["rep_kl"].mean()
+
+        zoom = {k: pick(v) for k, v in self.zoom_data(data).items()}
+        recon = sum(-d.log_prob(zoom[k]) for k, d in self.decode(feat_long, cond).items())
+        metrics["loss/zoom_recon"] = recon.mean()
+        terms = self.cfg.recon_scale * recon
+
+        long_mask = pick(data["long_mask"])
+        targets = {"jump": torch.zeros(n, device=feat.device), "intrinsic": pick(data["zoom_intrinsic"])
+                   if "intrinsic" in self.heads else None}
+        for name, h in self.head_cfgs.items():
+            if h.input_features == 2:   # Δ, G: [f_t, f'_t], where the label resolved
+                x = self._pair(name, pick(feat), feat_long, cond)
+                nll = -self.head_dist(name, x).log_prob(pick(data[h.target])) * long_mask
+                metrics[f"loss/{name}"] = nll.sum() / long_mask.sum().clamp(min=1.0)
+            else:
+                target = targets.get(name)
+                target = pick(data[h.target]) if target is None else target
+                nll = -self.head_dist(name, self.head_input(name, feat_long, cond)).log_prob(target)
+                metrics[f"loss/zoom_{name}"] = nll.mean()
+            terms = terms + h.scale * nll
+        assert terms.shape == (n,) and kl.shape == (n,), (terms.shape, kl.shape)
+        return terms, kl
 
     def loss(self, data: dict[str, Tensor]) -> tuple[Tensor, Latent, dict[str, Tensor]]:
-        for key in ("jump", "delta", "long_return") + (("intrinsic",) if "intrinsic" in self.heads else ()):
+        """The world-model loss as LS-Imagine weighs it: the B*T ordinary rows and the R zoomed rows
+        form one batch of B*T + R rows and the loss is its mean, with the zoomed rows' branch terms
+        (not their KL) scaled by `long_term_branch_weight`:
+
+            L = (sum_rows L_core + sum_zoomed (w * L_branch + L_long_kl)) / (B*T + R)
+
+        (LS-Imagine's `WorldModel._train`: `torch.cat((scaled_img, scaled_jmp * w))` plus the
+        concatenated KL, then one mean). A zoomed row weighs like an ordinary one."""
+        required = ("jump", "delta", "long_return") + (("intrinsic", "zoom_intrinsic") if "intrinsic" in self.heads else ())
+        for key in required:
             assert key in data, f"ls_imagine batches need {key!r} (see cpp_mujoco.ls_imagine.long_term)"
         data = dict(data)
         data.update(self._masks(data))
         for key, mask_key in LABEL_MASKS.items():  # masked labels -> 0, so NaN placeholders are harmless
             data[key] = torch.where(data[mask_key] > 0, data[key].float(), torch.zeros_like(data[key].float()))
-        long_mask = data["long_mask"]  # zoomed observations are read only where it is set
 
-        self._long = None
-        total, post, metrics = super().loss(data)
-        assert self._long is not None, "head_inputs did not run the long-term branch"
-        post_long, prior_long, rows = self._long["post"], self._long["prior"], self._long["rows"]
-        self._long = None
-
-        mask = long_mask
-        if "loss_mask" in data:
-            mask = mask * data["loss_mask"].float()
-        weight = mask.reshape(-1)[rows]
-        denom = mask.sum().clamp(min=1.0)  # the masked mean over all B*T steps, as masked_mean
-
-        def mean(x: Tensor) -> Tensor:
-            return (x * weight).sum() / denom
-
-        cfg = self.cfg
-        kl, parts = kl_loss(post_long, prior_long, cfg.free_nats, cfg.dyn_scale, cfg.rep_scale)
-        metrics["loss/long_kl"] = mean(kl)
-        metrics["long/dyn_kl"] = mean(parts["dyn_kl"])
-        metrics["long/rep_kl"] = mean(parts["rep_kl"])
-        cond = data.get("wm_cond")
-        cond = None if cond is None else cond.reshape(-1, cond.shape[-1])[rows]
-        zoom = {k: v.reshape(-1, *v.shape[2:])[rows] for k, v in self.zoom_data(data).items()}
-        recon = sum(-d.log_prob(zoom[k]) for k, d in self.decode(post_long.feat(), cond).items())
-        metrics["loss/zoom_recon"] = mean(recon)
-        metrics["long/fraction"] = mask.mean()
-        total = total + self.ls.long_kl_scale * metrics["loss/long_kl"] \
-            + self.ls.zoom_recon_scale * metrics["loss/zoom_recon"]
-        if self.ls.zoom_heads_scale:
-            total = total + self.ls.zoom_heads_scale * self._zoom_heads_loss(post_long, data, rows, cond, mean, metrics)
+        core, post, metrics = super().loss(data)
+        row_weight = data["loss_mask"].float() if "loss_mask" in data else torch.ones_like(data["zoom_mask"])
+        n_rows = row_weight.sum()
+        rows = torch.nonzero((data["zoom_mask"] * row_weight).reshape(-1) > 0).squeeze(-1)
+        self.last_zoomed = None
+        w = self.ls.long_term_branch_weight
+        zoomed = core.new_zeros(())
+        if rows.numel():
+            terms, kl = self._zoomed_rows_loss(post.feat(), data, rows, metrics)
+            zoomed = (w * terms + kl).sum()
+        n_zoomed = float(rows.numel())
+        total = (n_rows * core + zoomed) / (n_rows + n_zoomed)
+        # The rows' shares of the total, for reading the per-term means above as parts of it.
+        metrics["weight/ordinary"] = n_rows / (n_rows + n_zoomed)
+        metrics["weight/zoomed"] = core.new_tensor(n_zoomed) / (n_rows + n_zoomed)
+        metrics["long/fraction"] = core.new_tensor(n_zoomed) / n_rows.clamp(min=1.0)
+        metrics["long/resolved_fraction"] = (data["long_mask"] * row_weight).sum() / n_rows.clamp(min=1.0)
         metrics["loss/world_model"] = total
         return total, post, metrics

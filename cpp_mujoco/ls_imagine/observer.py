@@ -7,17 +7,21 @@ zoom, one `JumpLabeler` per env) and turns its output into replay fields:
   zoom_rgb          uint8 (H, W, 3)  o'_t, zeros where no zoom was taken
   zoom_affordance   uint8 (H, W, 1)  round(255 M'_t), zeros where no zoom
   intrinsic         float32          intrinsic reward on arriving at o_t (0 on an episode's first step)
+  zoom_intrinsic    float32          the zoomed frame's intrinsic reward (LS-Imagine's
+                                     intrinsic_on_zoomed; 0 where not zoom_mask and on a first step)
   jump              float32          jump label j_t (known when the step is stored)
   jump_mask         float32          1: every stored step's jump label is valid
+  zoom_mask         float32          1 where the zoom passed the gate (LS-Imagine's is_zoomed): the
+                                     long-term branch trains on these rows
   delta             float32          Δ_t, 0 until resolved
   long_return       float32          G_t, 0 until resolved
-  long_mask         float32          1 only at jump steps whose (Δ, G) resolved by reaching the
-                                     zoomed score; stays 0 for jumps that expired unreached after
-                                     max_steps (capped), jumps still pending when their episode
-                                     ended, and non-jump steps
+  long_mask         float32          1 only at zoomed steps whose (Δ, G) resolved by reaching the
+                                     zoomed score (LS-Imagine's is_calculated); stays 0 for labels
+                                     that expired unreached after max_steps (capped), labels still
+                                     pending when their episode ended, and unzoomed steps
 
-Resolution: a jump's (Δ, G) resolve at a later push of the same env; the observer remembers the
-flat replay index of every pending jump (from `on_added`) and writes the labels back with
+Resolution: a zoomed step's (Δ, G) resolve at a later push of the same env; the observer remembers
+the flat replay index of every pending label (from `on_added`) and writes the labels back with
 `replay.set` at the next `on_added`. At an episode boundary (the next step is_first) the env's
 pending labels are flushed (their long_mask stays 0) and its intrinsic best is reset.
 
@@ -43,7 +47,8 @@ from cpp_mujoco.affordance.score import INTRINSIC_SCALE, SIGMA_FRAC, IntrinsicRe
 from cpp_mujoco.core.interfaces import Observer
 from cpp_mujoco.ls_imagine.jump_labels import discounted_mean
 
-LABEL_FIELDS = ("intrinsic", "jump", "jump_mask", "delta", "long_return", "long_mask")
+LABEL_FIELDS = ("intrinsic", "zoom_intrinsic", "jump", "jump_mask", "zoom_mask", "delta", "long_return",
+                "long_mask")
 
 
 def to_channel(maps: np.ndarray) -> np.ndarray:
@@ -81,12 +86,12 @@ class AffordanceObserver(Observer):
         else:
             self.fields = {"intrinsic": ((), f32)}
             self.policy_keys = ()
-        # Per env: labeler index -> flat replay index of pending jumps; resolved labels to write.
+        # Per env: labeler index -> flat replay index of pending labels; resolved labels to write.
         self._where: list[dict[int, int]] = [{} for _ in range(num_envs)]
         self._current = np.zeros(num_envs, np.int64)   # labeler index of the step being stored
-        self._jump = np.zeros(num_envs, bool)
+        self._zoomed = np.zeros(num_envs, bool)
         self._writes: list[tuple[int, int, int, float, bool]] = []  # (env, labeler index, delta, G, capped)
-        self._stats = {"steps": 0, "jumps": 0, "zooms": 0, "resolved": 0, "capped": 0, "unresolved": 0,
+        self._stats = {"steps": 0, "jumps": 0, "zooms": 0, "zoomed": 0, "resolved": 0, "capped": 0, "unresolved": 0,
                        "delta_sum": 0.0, "intrinsic_sum": 0.0}
 
     def obs_spaces(self) -> dict[str, gym.Space]:
@@ -108,6 +113,7 @@ class AffordanceObserver(Observer):
         s["steps"] += n
         s["jumps"] += int(out.jump.sum())
         s["zooms"] += int(out.zoom.sum())
+        s["zoomed"] += int(out.is_zoomed.sum())
         s["intrinsic_sum"] += float(intrinsic.sum())
         for i, resolved in enumerate(out.resolved):
             for r in resolved:
@@ -119,12 +125,13 @@ class AffordanceObserver(Observer):
                     s["delta_sum"] += r.delta
         if not self.labels:
             return {"intrinsic": intrinsic}
-        self._jump = out.jump.copy()
+        self._zoomed = out.is_zoomed.copy()
         return {"affordance": to_channel(out.maps), "zoom_rgb": out.zoomed_rgb.astype(np.uint8),
                 "zoom_affordance": np.where(out.zoom[:, None, None, None], to_channel(out.zoomed_maps), 0
                                             ).astype(np.uint8),
-                "intrinsic": intrinsic, "jump": out.jump.astype(np.float32),
-                "jump_mask": np.ones(n, np.float32), "delta": np.zeros(n, np.float32),
+                "intrinsic": intrinsic, "zoom_intrinsic": np.where(first, 0.0, out.zoom_intrinsic).astype(np.float32),
+                "jump": out.jump.astype(np.float32), "jump_mask": np.ones(n, np.float32),
+                "zoom_mask": out.is_zoomed.astype(np.float32), "delta": np.zeros(n, np.float32),
                 "long_return": np.zeros(n, np.float32), "long_mask": np.zeros(n, np.float32)}
 
     def evaluator(self, num_envs: int) -> "AffordanceEval":
@@ -139,7 +146,7 @@ class AffordanceObserver(Observer):
                  replay) -> None:
         if not self.labels:
             return
-        for i in np.flatnonzero(self._jump):
+        for i in np.flatnonzero(self._zoomed):
             self._where[i][int(self._current[i])] = int(index[i])
         for env, j, delta, g, capped in self._writes:
             flat = self._where[env].pop(j, None)
@@ -152,7 +159,8 @@ class AffordanceObserver(Observer):
 
     # -- a warm start's replay ------------------------------------------------------------------
     def relabel(self, replay, source) -> None:
-        """Rewrite the loaded replay's intrinsic rewards, and the long-term returns G built on them,
+        """Rewrite the loaded replay's intrinsic rewards (of the frames and of the zoomed frames), and
+        the long-term returns G built on them,
         with this run's intrinsic reward when the run the replay came from (config ``source``)
         (its TrainConfig) computed it differently; from the stored affordance maps (rounded to 1/255, as the policy
         reads them). Jump decisions and Delta do not depend on it and are kept. A stream whose
@@ -174,13 +182,19 @@ class AffordanceObserver(Observer):
             pos = replay.stream(env)
             first = replay.data["is_first"][env, pos].copy()
             first[:1] = True   # a wrapped ring's oldest step may be mid-episode: start one there
-            stored = replay.data["affordance"][env, pos, ..., 0]
-            score = np.zeros(len(pos))
-            for i in range(0, len(pos), chunk):   # in chunks: a float64 copy of 50k maps is 1.6 GB
-                score[i:i + chunk] = p.intrinsic_score(stored[i:i + chunk] / 255.0)
+            zoomed = replay.data["zoom_mask"][env, pos] > 0
+            score, zoom_score = np.zeros(len(pos)), np.zeros(len(pos))
+            for key, out, rows in (("affordance", score, slice(None)), ("zoom_affordance", zoom_score, zoomed)):
+                stored = replay.data[key][env, pos[rows], ..., 0]
+                values = np.zeros(len(stored))
+                for i in range(0, len(stored), chunk):   # in chunks: a float64 copy of 50k maps is 1.6 GB
+                    values[i:i + chunk] = p.intrinsic_score(stored[i:i + chunk] / 255.0)
+                out[rows] = values
             live = IntrinsicReward(1, scale=p.intrinsic.scale, kind=p.intrinsic.kind, gamma=gamma)
-            intrinsic = np.where(first, 0.0, live.stream(score[None], first[None])[0]).astype(np.float32)
+            rewards, zoom_rewards = live.stream(score[None], first[None], zoom_score[None], zoomed[None])
+            intrinsic = np.where(first, 0.0, rewards[0]).astype(np.float32)
             replay.data["intrinsic"][env, pos] = intrinsic
+            replay.data["zoom_intrinsic"][env, pos] = np.where(first, 0.0, zoom_rewards[0]).astype(np.float32)
             u = replay.data["reward"][env, pos].astype(np.float64) + intrinsic
             delta = replay.data["delta"][env, pos]
             for j in np.flatnonzero(replay.data["long_mask"][env, pos] > 0):
@@ -193,6 +207,7 @@ class AffordanceObserver(Observer):
         out = {"affordance/intrinsic_mean": s["intrinsic_sum"] / steps}
         if self.labels:
             out.update({"affordance/jump_frac": s["jumps"] / steps, "affordance/zoom_frac": s["zooms"] / steps,
+                        "affordance/zoomed_frac": s["zoomed"] / steps,
                         "affordance/resolved": float(s["resolved"]), "affordance/capped": float(s["capped"]),
                         "affordance/unresolved": float(s["unresolved"]),
                         "affordance/delta_mean": s["delta_sum"] / max(s["resolved"], 1)})

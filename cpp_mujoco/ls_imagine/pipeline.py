@@ -11,6 +11,7 @@ as is or call the pieces itself.
     out = pipe.step(obs_rgb, rewards, envs=None)   # after every env.step (rewards of that step)
     out.maps (N,H,W)  out.score (N,)  out.intrinsic (N,)  out.concentration (N,)
     out.zoom (N,) bool  out.zoomed_rgb / out.zoomed_maps (N,H,W[,3], zeros where no zoom)
+    out.is_zoomed (N,) bool (the zoom passed the gate)  out.zoom_intrinsic (N,) (0 where not is_zoomed)
     out.jump (N,) bool  out.index (N,)  out.resolved[i] -> [Resolved(index, delta, G, capped)]
     leftover = pipe.end_episode(i)                 # before env i's next reset: unresolved indices
 
@@ -45,6 +46,8 @@ class PipelineStep:
     zoomed_rgb: np.ndarray
     zoomed_maps: np.ndarray
     zoom_score: np.ndarray
+    is_zoomed: np.ndarray
+    zoom_intrinsic: np.ndarray
     jump: np.ndarray
     index: np.ndarray
     past_end: np.ndarray
@@ -95,7 +98,9 @@ class AffordancePipeline:
             self.predictor.predict(rgb, self.task)
         score = np.asarray(affordance_score(maps)).reshape(n)
         conc = np.asarray(concentration(maps)).reshape(n)
-        intrinsic = np.asarray(self.intrinsic.step(self.intrinsic_score(maps, score))).reshape(n)
+        previous_best = self.intrinsic.best.copy()
+        reward_score = self.intrinsic_score(maps, score)
+        intrinsic = np.asarray(self.intrinsic.step(reward_score)).reshape(n)
         zoom = np.array([lab.wants_zoom(p) for lab, p in zip(self.labelers, conc)])
         zoomed_rgb = np.zeros_like(rgb)
         zoomed_maps = np.zeros_like(maps)
@@ -110,11 +115,19 @@ class AffordancePipeline:
                                                              current_maps=maps[idx], windows=wins)
             zoom_score[idx] = affordance_score(zoomed_maps[idx])
         out = PipelineStep(maps, score, intrinsic, conc, zoom, zoomed_rgb, zoomed_maps, zoom_score,
-                           np.zeros(n, bool), np.zeros(n, np.int64), np.zeros(n, bool), [])
+                           np.zeros(n, bool), np.zeros(n), np.zeros(n, bool), np.zeros(n, np.int64),
+                           np.zeros(n, bool), [])
         for i, lab in enumerate(self.labelers):
             res = lab.push(score=score[i], concentration=conc[i], reward=rewards[i],
                            intrinsic=intrinsic[i], zoom_score=zoom_score[i] if zoom[i] else None,
                            centred=peak_near_centre(maps[i], self.centre_frac))
-            out.jump[i], out.index[i], out.past_end[i] = res.jump, res.index, res.past_end
+            out.is_zoomed[i], out.jump[i], out.index[i], out.past_end[i] = res.is_zoomed, res.jump, res.index, res.past_end
             out.resolved.append(res.resolved)
+        # The zoomed frame's own intrinsic reward (LS-Imagine's intrinsic_on_zoomed), at the
+        # intrinsic reward's sigma, on the zooms that passed the gate.
+        zoom_reward_score = np.zeros(n)
+        if out.is_zoomed.any():
+            idx = np.flatnonzero(out.is_zoomed)
+            zoom_reward_score[idx] = self.intrinsic_score(zoomed_maps[idx], zoom_score[idx])
+        out.zoom_intrinsic = self.intrinsic.zoomed(previous_best, reward_score, zoom_reward_score, out.is_zoomed)
         return out

@@ -123,6 +123,51 @@ def test_intrinsic_reward_stream_replays_the_live_rewards(kind):
     np.testing.assert_allclose(other.stream(scores, first), expected)
 
 
+def test_zoomed_intrinsic_reward_as_ls_imagine():
+    """intrinsic_on_zoomed (gated): scale * s' where the zoomed score beats the episode's best score,
+    the current frame's included, and the episode's best rewarded zoomed score; 0 where not zoomed."""
+    r = IntrinsicReward(num_envs=1, scale=0.01)
+    rows = [  # (s_t, s'_t, zoomed) -> expected zoomed reward
+        (0.2, 0.5, True, 0.005),    # beats best 0.2 (s_t counts) and no zoom yet
+        (0.1, 0.4, True, 0.0),      # beats best 0.2 but not the zoomed best 0.5
+        (0.3, 0.9, False, 0.0),     # not zoomed: nothing, and the zoomed best stays 0.5
+        (0.6, 0.55, True, 0.0),     # s_t = 0.6 raises the best above s'
+        (0.1, 0.7, True, 0.007),
+    ]
+    for s, z, on, want in rows:
+        previous = r.best.copy()
+        r.step(np.array([s]))
+        assert r.zoomed(previous, np.array([s]), np.array([z]), np.array([on]))[0] == pytest.approx(want), (s, z, on)
+    r.reset()
+    previous = r.best.copy()
+    r.step(np.array([0.0]))
+    assert r.zoomed(previous, np.array([0.0]), np.array([0.4]), np.array([True]))[0] == pytest.approx(0.004)
+    # potential: the shaping of the zoomed frame in place of o_t, gamma s' - s_{t-1}; 0 on a first frame.
+    p = IntrinsicReward(num_envs=1, scale=1.0, kind="potential", gamma=0.5)
+    previous = p.best.copy()
+    p.step(np.array([0.2]))
+    assert p.zoomed(previous, np.array([0.2]), np.array([0.8]), np.array([True]))[0] == 0.0
+    previous = p.best.copy()
+    p.step(np.array([0.1]))
+    assert p.zoomed(previous, np.array([0.1]), np.array([0.8]), np.array([True]))[0] == pytest.approx(0.5 * 0.8 - 0.2)
+
+
+def test_zoomed_stream_replays_the_live_zoomed_rewards():
+    rng = np.random.default_rng(3)
+    scores, zooms = rng.random((2, 40)), rng.random((2, 40))
+    zoomed, first = rng.random((2, 40)) < 0.4, rng.random((2, 40)) < 0.1
+    live = IntrinsicReward(num_envs=2, scale=0.01)
+    want = np.zeros((2, 40))
+    for t in range(40):
+        live.reset(first[:, t])
+        previous = live.best.copy()
+        live.step(scores[:, t])
+        want[:, t] = live.zoomed(previous, scores[:, t], zooms[:, t], zoomed[:, t])
+    _, got = IntrinsicReward(num_envs=2, scale=0.01).stream(scores, first, zooms, zoomed)
+    np.testing.assert_array_equal(got, want)
+    assert (got > 0).any()
+
+
 def test_intrinsic_reward_state_round_trip_and_refusals():
     r = IntrinsicReward(num_envs=2, scale=1.0, kind="potential")
     r.step(np.array([0.1, 0.2]))

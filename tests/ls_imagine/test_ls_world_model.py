@@ -32,14 +32,19 @@ def ls_batch(seed: int = 0, jump_rate: float = 0.5, wm_cond: int = 0, ac_cond: i
     rng = np.random.default_rng(seed)
     img = lambda c: rng.integers(0, 256, (B, T, SIZE, SIZE, c), dtype=np.uint8)  # noqa: E731
     jump = (rng.random((B, T)) < jump_rate).astype(np.float32)
+    # Zoomed rows: every jump plus some uncentred zooms; Δ and G resolved on about half of them.
+    zoom = np.maximum(jump, (rng.random((B, T)) < jump_rate / 2).astype(np.float32))
+    resolved = zoom * (rng.random((B, T)) < 0.5)
     batch = {"rgb": img(3), "affordance": affordance_channel(rng.random((B, T, SIZE, SIZE))),
              "zoom_rgb": img(3), "zoom_affordance": img(1), "inventory": rng.random((B, T, 4)).astype(np.float32),
              "action": rng.integers(0, A, (B, T)), "reward": rng.random((B, T)).astype(np.float32),
              "is_first": np.zeros((B, T), bool), "is_terminal": np.zeros((B, T), bool),
-             "jump": jump, "jump_mask": np.ones((B, T), np.float32), "long_mask": jump.copy(),
+             "jump": jump, "jump_mask": np.ones((B, T), np.float32), "zoom_mask": zoom,
+             "long_mask": resolved.astype(np.float32),
              "delta": rng.integers(1, 20, (B, T)).astype(np.float32),
              "long_return": rng.random((B, T)).astype(np.float32),
-             "intrinsic": 0.01 * rng.random((B, T)).astype(np.float32)}
+             "intrinsic": 0.01 * rng.random((B, T)).astype(np.float32),
+             "zoom_intrinsic": 0.01 * zoom * rng.random((B, T)).astype(np.float32)}
     batch["is_first"][:, 0] = True
     if wm_cond:
         batch["wm_cond"] = np.eye(wm_cond, dtype=np.float32)[rng.integers(0, wm_cond, (B, T))]
@@ -73,6 +78,7 @@ def test_obs_space_and_heads(agent):
 def test_masked_labels_give_zero_gradient(agent):
     batch = ls_batch(1)
     batch["jump_mask"][:] = 0
+    batch["zoom_mask"][:] = 0
     batch["long_mask"][:] = 0
     _, grads = wm_grads(agent, batch)
     for head in ("jump", "delta", "long_return"):
@@ -81,9 +87,11 @@ def test_masked_labels_give_zero_gradient(agent):
     # Partially masked: garbage (NaN, huge) labels and zoomed frames at masked steps change nothing.
     batch = ls_batch(2)
     other = {k: v.copy() for k, v in batch.items()}
-    off = other["long_mask"] == 0
+    off, unzoomed = other["long_mask"] == 0, other["zoom_mask"] == 0
+    assert (off & ~unzoomed).any()   # zoomed rows whose Δ, G are masked
     other["delta"][off], other["long_return"][off] = np.nan, 1e6
-    other["zoom_rgb"][off], other["zoom_affordance"][off] = 255 - other["zoom_rgb"][off], 7
+    other["zoom_rgb"][unzoomed], other["zoom_affordance"][unzoomed] = 255 - other["zoom_rgb"][unzoomed], 7
+    other["zoom_intrinsic"][unzoomed] = 5.0
     other["jump_mask"][0, :3] = 0
     other["jump"][0, :3] = np.nan
     batch["jump_mask"][0, :3] = 0
@@ -97,19 +105,57 @@ def test_masked_labels_give_zero_gradient(agent):
         torch.testing.assert_close(grads1[k], grads2[k], msg=k)
 
 
-def test_long_term_branch_on_masked_rows_equals_full_batch(agent):
-    """The loss runs the long-term branch only where long_mask is set; its KL (deterministic given
-    the posterior features) must equal the masked mean of the branch run on every step."""
+def test_long_term_branch_on_zoomed_rows_equals_full_batch(agent):
+    """The loss runs the long-term branch only on the zoomed rows; its KL (deterministic given the
+    posterior features) must equal the zoom_mask mean of the branch run on every step."""
     wm = agent.wm
     data = wm.preprocess(agent._to_torch(ls_batch(3, jump_rate=0.3)))
-    assert 0 < float(data["long_mask"].sum()) < B * T
+    assert 0 < float(data["zoom_mask"].sum()) < B * T
     with torch.no_grad():
         _, post, metrics = wm.loss(data)
         post_long, prior_long = wm.long_term(post.feat(), data)  # all B*T steps
         kl, _ = kl_loss(post_long, prior_long, wm.cfg.free_nats, wm.cfg.dyn_scale, wm.cfg.rep_scale)
-    mask = data["long_mask"].float()
+    mask = data["zoom_mask"].float()
     assert kl.shape == (B, T)
     torch.testing.assert_close(metrics["loss/long_kl"], (kl * mask).sum() / mask.sum())
+    rows = torch.nonzero(mask.reshape(-1)).squeeze(-1)
+    assert torch.equal(wm.last_zoomed.rows, rows) and wm.last_zoomed.latent.deter.shape[0] == rows.numel()
+    assert not wm.last_zoomed.latent.deter.requires_grad
+
+
+def test_zoomed_row_weighs_like_an_ordinary_row(agent):
+    """LS-Imagine's weighting: the B*T ordinary rows and the R zoomed rows form one batch, the loss
+    is its mean, and only the zoomed rows' branch terms (not their KL) carry long_term_branch_weight.
+    The old rule added each long-term term's mean over the zoomed rows at full weight, so one zoomed
+    row outweighed the whole batch."""
+    wm = agent.wm
+    data = wm.preprocess(agent._to_torch(ls_batch(7, jump_rate=0.2)))
+    unzoomed = dict(data, zoom_mask=torch.zeros_like(data["zoom_mask"]))
+    torch.manual_seed(0)
+    with torch.no_grad():
+        core, _, _ = wm.loss(unzoomed)
+    torch.manual_seed(0)
+    with torch.no_grad():
+        total, _, m = wm.loss(data)
+    n, r = B * T, float(data["zoom_mask"].sum())
+    resolved = float((data["long_mask"] * data["zoom_mask"]).sum())
+    assert 0 < r < n and 0 < resolved < r
+    heads = {k[len("loss/zoom_"):]: v for k, v in m.items() if k.startswith("loss/zoom_") and k != "loss/zoom_recon"}
+    assert set(heads) == {"reward", "cont", "intrinsic", "jump"}
+    branch = r * (wm.cfg.recon_scale * m["loss/zoom_recon"] + sum(wm.head_cfgs[k].scale * v for k, v in heads.items())) \
+        + resolved * (m["loss/delta"] + m["loss/long_return"])
+    want = (n * core + branch + r * m["loss/long_kl"]) / (n + r)
+    assert total.item() == pytest.approx(want.item(), rel=1e-5)
+    assert m["weight/zoomed"].item() == pytest.approx(r / (n + r))
+    # long_term_branch_weight scales the branch terms and nothing else.
+    half = make_agent("ls_imagine", space(), gym.spaces.Discrete(A),
+                      VariantConfig(core=config(), ls=LSImagineConfig(long_term_branch_weight=0.5)))
+    half.wm.load_state_dict(wm.state_dict())
+    torch.manual_seed(0)
+    with torch.no_grad():
+        total_half, _, _ = half.wm.loss(data)
+    want_half = (n * core + 0.5 * branch + r * m["loss/long_kl"]) / (n + r)
+    assert total_half.item() == pytest.approx(want_half.item(), rel=1e-5)
 
 
 def test_long_term_loss_routes_to_jump_action(agent):
@@ -125,7 +171,15 @@ def test_long_term_loss_routes_to_jump_action(agent):
     _, _, metrics = wm.loss(data)
     (metrics["loss/recon"] + metrics["loss/kl"]).backward()
     assert torch.all(wm.rssm.img_in[0].weight.grad[:, column] == 0)
+    # Zoomed rows whose Δ and G never resolved (expired or open labels) still train the jump
+    # transition, as in LS-Imagine (only its Δ and G heads are masked by is_calculated).
     data["long_mask"] = torch.zeros_like(data["long_mask"])
+    wm.zero_grad()
+    loss, _, _ = wm.loss(data)
+    loss.backward()
+    assert wm.rssm.img_in[0].weight.grad[:, column].abs().sum() > 0
+    assert all(torch.all(p.grad == 0) for p in wm.heads["delta"].parameters())
+    data["zoom_mask"] = torch.zeros_like(data["zoom_mask"])
     wm.zero_grad()
     loss, _, _ = wm.loss(data)
     loss.backward()
@@ -206,7 +260,7 @@ def test_mixed_imagination_jumps_exactly_where_rule_holds(agent):
 
 
 def test_ls_imagine_trains_end_to_end_and_round_trips():
-    variant = VariantConfig(core=config(), ls=LSImagineConfig(jump_threshold=-1.0))  # always jump
+    variant = VariantConfig(core=config(), ls=LSImagineConfig(jump_threshold=-1.0, jump_prob=1.0))  # always jump
     cfg = variant.core
     cfg = dataclasses.replace(cfg, world_model=dataclasses.replace(
         cfg.world_model, rssm=dataclasses.replace(cfg.world_model.rssm, cond_dim=3)),
@@ -259,43 +313,31 @@ def test_dreamerv3_variant_with_optional_intrinsic_head():
 
 def test_zoomed_posterior_trains_the_heads_with_jump_target_zero():
     """LS-Imagine's long-term branch: the single-state heads also learn on the zoomed posterior s'_t,
-    with the step's own reward / continue / intrinsic targets and jump = 0 (not the step's jump = 1),
-    weighted by zoom_heads_scale; Δ and G (which read [f_t, f'_t]) are not among them."""
+    with the step's own reward and continue targets, the zoomed frame's intrinsic reward
+    (intrinsic_on_zoomed) and jump = 0 (not the step's jump = 1); Δ and G read [f_t, f'_t]."""
     agent = make_agent("ls_imagine", space(), gym.spaces.Discrete(A), config())
     wm = agent.wm
-    for p in wm.heads["jump"].parameters():        # a jump head that does not predict 0.5 everywhere
-        torch.nn.init.normal_(p, std=0.3)
-    data = wm.preprocess(agent._to_torch(ls_batch(2)))
-    seen = {}
-    inner = wm._zoom_heads_loss
-
-    def spy(post_long, data_, rows, cond, mean, metrics):
-        seen.update(post=post_long, rows=rows)
-        return inner(post_long, data_, rows, cond, mean, metrics)
-
-    wm._zoom_heads_loss = spy
+    for name in ("jump", "intrinsic"):     # heads that do not predict one constant everywhere
+        for p in wm.heads[name].parameters():
+            torch.nn.init.normal_(p, std=0.3)
+    batch = ls_batch(2)
+    batch["zoom_intrinsic"] = np.where(batch["zoom_mask"] > 0, 0.5, 0.0).astype(np.float32)  # far from "intrinsic"
+    data = wm.preprocess(agent._to_torch(batch))
     torch.manual_seed(0)
     with torch.no_grad():
-        total, _, metrics = wm.loss(data)
-    rows, feat = seen["rows"], seen["post"].feat()
+        _, _, metrics = wm.loss(data)
+    zoomed = wm.last_zoomed
+    rows, feat = zoomed.rows, zoomed.latent.feat()
     assert {"loss/zoom_reward", "loss/zoom_cont", "loss/zoom_intrinsic", "loss/zoom_jump"} <= set(metrics)
-    assert "loss/zoom_delta" not in metrics and "loss/zoom_long_return" not in metrics
-    long_mask = data["long_mask"].reshape(-1)
-    assert (long_mask[rows] == 1).all() and (data["jump"].reshape(-1)[rows] == 1).all()
+    assert (data["zoom_mask"].reshape(-1)[rows] == 1).all() and rows.numel() == int(data["zoom_mask"].sum())
     with torch.no_grad():
         p_jump = wm.jump_prob(feat)
-    want = -torch.log1p(-p_jump).sum() / long_mask.sum()            # Bernoulli NLL of target 0
-    assert metrics["loss/zoom_jump"].item() == pytest.approx(want.item(), rel=1e-4)
-    assert metrics["loss/zoom_jump"].item() != pytest.approx((-torch.log(p_jump).sum() / long_mask.sum()).item(),
-                                                             rel=1e-2)
-    # zoom_heads_scale weights exactly these terms: off, the total loses their sum.
-    off = make_agent("ls_imagine", space(), gym.spaces.Discrete(A),
-                     VariantConfig(core=config(), ls=LSImagineConfig(zoom_heads_scale=0.0)))
-    off.wm.load_state_dict(wm.state_dict())
-    torch.manual_seed(0)
-    with torch.no_grad():
-        total_off, _, metrics_off = off.wm.loss(data)
-    zoom_terms = sum(wm.head_cfgs[k[len("loss/zoom_"):]].scale * v for k, v in metrics.items()
-                     if k.startswith("loss/zoom_") and k != "loss/zoom_recon")
-    assert not any(k.startswith("loss/zoom_") and k != "loss/zoom_recon" for k in metrics_off)
-    assert (total - total_off).item() == pytest.approx(zoom_terms.item(), rel=1e-4)
+        intrinsic = wm.head_dist("intrinsic", feat)
+    assert metrics["loss/zoom_jump"].item() == pytest.approx(-torch.log1p(-p_jump).mean().item(), rel=1e-4)
+    assert metrics["loss/zoom_jump"].item() != pytest.approx(-torch.log(p_jump).mean().item(), rel=1e-2)
+    zoom_target = data["zoom_intrinsic"].reshape(-1)[rows]
+    step_target = data["intrinsic"].reshape(-1)[rows]
+    want = -intrinsic.log_prob(zoom_target).mean()
+    assert metrics["loss/zoom_intrinsic"].item() == pytest.approx(want.item(), rel=1e-4)
+    assert metrics["loss/zoom_intrinsic"].item() != pytest.approx(-intrinsic.log_prob(step_target).mean().item(),
+                                                                  rel=1e-2)
