@@ -17,10 +17,9 @@ if TYPE_CHECKING:   # the registry is imported by config.py, which validates age
 
 
 def _build_dreamerv3(cfg: TrainConfig, obs_space: gym.spaces.Dict, act_space: gym.spaces.Discrete) -> Built:
-    """The core agent with the intrinsic-reward head and the affordance observer storing only the
-    intrinsic reward: the same reward as ls_imagine, no affordance channel, no jumps, so that the
-    comparison isolates the long-term machinery. `--set ls_imagine.intrinsic_head=false` (and dmc
-    tasks): plain DreamerV3, with no ls_imagine section."""
+    """Plain DreamerV3, the paper's baseline (no ls_imagine section). With the `intrinsic` recipe
+    (`ls_imagine.intrinsic_head=true`): the core with LS-Imagine's intrinsic-reward head and the
+    affordance observer storing only the intrinsic reward, no affordance channel, no jumps."""
     from cpp_mujoco.agent import Agent
 
     if cfg.ls_imagine is None:

@@ -178,8 +178,9 @@ def _uses_ls_imagine(run: RunConfig, env: EnvConfig, settings: Mapping[str, Any]
             raise ValueError(f"ls_imagine.intrinsic_head=false: {run.agent} learns the affordance intrinsic "
                              f"reward; only dreamerv3 may go without it")
         return True
-    # dreamerv3: LS-Imagine's intrinsic reward on cpp_mujoco tasks unless turned off; none on dmc
-    wanted = settings.get("ls_imagine.intrinsic_head", not env.is_dmc)
+    # dreamerv3 is plain DreamerV3, the paper's baseline; the `intrinsic` recipe
+    # (ls_imagine.intrinsic_head=true) adds LS-Imagine's affordance intrinsic reward
+    wanted = settings.get("ls_imagine.intrinsic_head", False)
     if wanted and env.is_dmc:
         raise ValueError(f"ls_imagine.intrinsic_head=true needs an affordance model, which dmc tasks do not have "
                          f"({env.task}); leave it unset")

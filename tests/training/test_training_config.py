@@ -2,6 +2,7 @@
 
 import json
 
+import numpy as np
 import pytest
 
 from cpp_mujoco.cli import main
@@ -129,9 +130,22 @@ def test_the_agent_list_is_the_paper_s():
     assert AGENTS == ("dreamerv3", "ls_imagine", "cpp", "cpp_no_pacc", "cpp_no_dmis", "cpp_no_umpr")
 
 
-def test_dreamerv3_intrinsic_reward_default_per_task():
-    assert resolve({"run.agent": "dreamerv3"}).ls_imagine.intrinsic_head is True
-    assert resolve({"run.agent": "dreamerv3", "ls_imagine.intrinsic_head": False}).ls_imagine is None
+def test_dreamerv3_is_plain_and_the_intrinsic_variant_is_a_named_recipe():
+    """`--agent dreamerv3` is the paper's baseline, plain DreamerV3 (no ls_imagine section, no
+    intrinsic head, no affordance observer); LS-Imagine's intrinsic reward is `--configs intrinsic`."""
+    import gymnasium as gym
+
+    from cpp_mujoco.training.agents import build
+
+    plain = resolve({"run.agent": "dreamerv3"}, ["debug"])
+    assert plain.ls_imagine is None and plain.cpp is None
+    obs = gym.spaces.Dict({"rgb": gym.spaces.Box(0, 255, (64, 64, 3), np.uint8),
+                           "inventory": gym.spaces.Box(0, np.inf, (8,), np.float32)})
+    built = build(plain, obs, gym.spaces.Discrete(12))
+    assert set(built.agent.wm.heads) == {"reward", "cont"} and built.observers == []
+    variant = resolve({"run.agent": "dreamerv3"}, ["debug", "intrinsic"])
+    assert variant.ls_imagine.intrinsic_head is True and variant.recipes == ["debug", "intrinsic"]
+    assert "intrinsic" in build(variant, obs, gym.spaces.Discrete(12)).agent.wm.heads
     assert resolve({"run.agent": "dreamerv3", "env.task": "dmc/cartpole-swingup"}).ls_imagine is None
     with pytest.raises(ValueError, match="affordance model"):
         resolve({"run.agent": "dreamerv3", "env.task": "dmc/cartpole-swingup", "ls_imagine.intrinsic_head": True})
@@ -143,20 +157,20 @@ def test_dreamerv3_intrinsic_reward_default_per_task():
 
 def test_intrinsic_scale_and_label_style_reach_the_affordance_observer():
     import gymnasium as gym
-    import numpy as np
 
     from cpp_mujoco.training.agents import affordance_observer
 
     obs_space = gym.spaces.Dict({"rgb": gym.spaces.Box(0, 255, (64, 64, 3), np.uint8)})
     cfg = resolve({"run.agent": "dreamerv3", "ls_imagine.intrinsic_scale": 1.0,
-                   "ls_imagine.affordance_labels": "zoom"}, ["debug"])
+                   "ls_imagine.affordance_labels": "zoom"}, ["debug", "intrinsic"])
     observer = affordance_observer(cfg, obs_space, labels=False)
     assert observer.pipe.intrinsic.scale == 1.0 and observer.pipe.intrinsic.kind == "gated"
     potential = affordance_observer(resolve({"ls_imagine.intrinsic_reward": "potential"}, ["debug"]),
                                     obs_space, labels=True)
     assert potential.pipe.intrinsic.kind == "potential" and potential.pipe.intrinsic.gamma == 0.997
     assert set(observer.predictor.task_checkpoints) == {"MineIronOre-v0", "HarvestLog-v0"}
-    default = affordance_observer(resolve({"run.agent": "dreamerv3"}, ["debug"]), obs_space, labels=False)
+    default = affordance_observer(resolve({"run.agent": "dreamerv3"}, ["debug", "intrinsic"]), obs_space,
+                                  labels=False)
     assert default.pipe.intrinsic.scale == 0.01 and set(default.predictor.task_checkpoints) == {"MineIronOre-v0"}
     with pytest.raises(ValueError, match="LS-Imagine's parts; this dreamerv3 run has none"):
         resolve({"run.agent": "dreamerv3", "env.task": "dmc/cartpole-swingup",
@@ -262,7 +276,6 @@ def test_ls_imagine_and_cpp_sections_are_run_config():
     """Table 5 and LS-Imagine's settings are set from the command line, saved resolved, reach the
     built agent and observers, and a changed value is named on resume."""
     import gymnasium as gym
-    import numpy as np
 
     from cpp_mujoco.training.agents import build
 
@@ -344,7 +357,6 @@ def test_with_overrides_edits_a_resolved_config_section_by_section():
 @pytest.mark.parametrize("agent", AGENTS)
 def test_every_registered_agent_offers_the_agent_interface(agent):
     import gymnasium as gym
-    import numpy as np
 
     from cpp_mujoco.core.interfaces import AgentLike, Observer
     from cpp_mujoco.training.agents import build
