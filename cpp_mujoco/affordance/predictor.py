@@ -43,10 +43,18 @@ TASK_WEIGHTS = {"MineIronOre-v0": "weights/mine_iron_ore.pt"}
 # label style (a name in labels.LABEL_STYLES) -> {task: shipped checkpoint trained on that style's
 # labels}; a style not listed ("reach", the default) is WEIGHTS + TASK_WEIGHTS. docs/affordance.md.
 STYLE_WEIGHTS = {"zoom": {"HarvestLog-v0": "weights/zoom_harvest_log.pt"}}
-# label style -> (floor, target) of the shipped nets' affordance score: the mean U-Net score over the
-# HarvestLog-v0 oracle's steps 30-45 m from the nearest trunk and within 5 m of it
-# (benchmarks/results/exploration.md, exploration_zoom.md). CPP's calibrated PACC rescales s_t by it.
-SCORE_RANGE = {"reach": (0.0, 0.116), "zoom": (0.095, 0.274)}
+# label style -> {task: (floor, target)} of the shipped nets' affordance score on that task: the mean
+# U-Net score over the oracle's steps with phase_gt explore (no target in view) and complete (a target
+# within reach). One range does not serve every task: the target runs from 0.046 (a sheep) to 0.319
+# (a beach filling the view). CPP rescales s_t in r^c by it (docs/decisions.md "PACC calibration").
+# Measured by `MUJOCO_GL=egl python benchmarks/pacc_calibration.py ranges --episodes 10 --max-steps 600
+# --out benchmarks/results/pacc_calibration/score_range` (seeds 0-9).
+SCORE_RANGE = {
+    "reach": {"HarvestLog-v0": (0.003, 0.102), "HarvestWater-v0": (0.002, 0.228),
+              "HarvestSand-v0": (0.011, 0.319), "ShearSheep-v0": (0.003, 0.046),
+              "MineIronOre-v0": (0.003, 0.080)},
+    "zoom": {"HarvestLog-v0": (0.117, 0.236)},
+}
 
 
 def style_weights(labels: str) -> dict[str, str]:

@@ -54,10 +54,12 @@ class CognitionConfig:
     per env (False).  With one env the two are the same."""
     score_range: Optional[tuple] = None
     """(floor, target) of the affordance score in r^c (:func:`cognitive_reward`); None: the raw score."""
-    pacc: Literal["paper", "calibrated"] = "paper"
-    """How the run's config derives PACC's inputs: "paper" (Table 5 on the raw score) or "calibrated"
-    (score_range from the affordance net's measured range and Eq. 15's reward-weighted memory term;
-    docs/decisions.md "PACC calibration"). The stack itself reads score_range and memory."""
+    pacc: Literal["paper", "calibrated"] = "calibrated"
+    """How the run's config derives PACC's inputs: "calibrated" (score_range from the affordance net's
+    measured range on the run's task and Eq. 15's reward-weighted memory term), or "paper" (Table 5 on
+    the raw score, on which Progress cannot leave explore without DMIS's memory term; docs/decisions.md
+    "PACC calibration"). The stack itself reads only score_range and memory, so a bare
+    ``CognitionConfig()`` has the raw score; ``training.config.resolve(...).cpp`` is a run's config."""
 
     def __post_init__(self):
         self.score_range = check_score_range(self.score_range)

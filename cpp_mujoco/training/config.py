@@ -187,17 +187,18 @@ def _uses_ls_imagine(run: RunConfig, env: EnvConfig, settings: Mapping[str, Any]
     return bool(wanted)
 
 
-def _cognition(run: RunConfig, ls: LSImagineConfig, settings: Mapping[str, Any]) -> CognitionConfig:
-    """Table 5 with the agent's ablation switch, UMPR's r^c on the affordance score rescaled by its
-    net's range (docs/decisions.md "UMPR scaled to our signals"), for `cpp.pacc=calibrated` PACC's
-    too, with Eq. 15's reward-weighted memory term (docs/decisions.md "PACC calibration"); then the
-    `cpp.*` settings."""
+def _cognition(run: RunConfig, env: EnvConfig, ls: LSImagineConfig, settings: Mapping[str, Any]) -> CognitionConfig:
+    """Table 5 with the agent's ablation switch; the affordance score in r^c rescaled to [0, 1] by
+    the range of the run's affordance net on its task, for UMPR (docs/decisions.md "UMPR scaled to
+    our signals") and, under `cpp.pacc=calibrated` (the default), for PACC with Eq. 15's
+    reward-weighted memory term (docs/decisions.md "PACC calibration"); then the `cpp.*` settings."""
     from cpp_mujoco.affordance.predictor import SCORE_RANGE
 
     cog = CognitionConfig.for_agent(run.agent)
-    cog.regulator.score_range = SCORE_RANGE[ls.affordance_labels]
+    score_range = SCORE_RANGE[ls.affordance_labels][short_task(env.task)]
+    cog.regulator.score_range = score_range
     if settings.get("cpp.pacc", cog.pacc) == "calibrated":
-        cog.score_range = SCORE_RANGE[ls.affordance_labels]
+        cog.score_range = score_range
         cog.memory.progress_similarity = "reward_weighted"
     return _apply(cog, "cpp", settings)
 
@@ -250,7 +251,7 @@ def resolve(overrides: Mapping[str, Any] | None = None, recipes: Iterable[str] =
                        allowed={"ls_imagine.intrinsic_head"})
     cog = None
     if run.agent in CPP_AGENTS:
-        cog = _cognition(run, ls, settings)
+        cog = _cognition(run, env, ls, settings)
     else:
         _refuse_absent(overrides, "cpp", f"CPP's cognition modules; agent {run.agent!r} has none")
     if run.logdir is None:

@@ -183,15 +183,16 @@ def test_intrinsic_scale_and_label_style_reach_the_affordance_observer():
 
 def test_pacc_modes_configure_the_cognition_stack():
     from cpp_mujoco.affordance.predictor import SCORE_RANGE
-    paper = resolve(recipes=["debug"]).cpp
+    paper = resolve({"cpp.pacc": "paper"}, ["debug"]).cpp
     assert paper.score_range is None and paper.memory.progress_similarity == "max_cos"
-    cal = resolve({"run.agent": "cpp_no_umpr", "cpp.pacc": "calibrated", "ls_imagine.affordance_labels": "zoom"},
-                  ["debug"]).cpp
-    assert cal.score_range == SCORE_RANGE["zoom"] and cal.memory.progress_similarity == "reward_weighted"
+    default = resolve({"env.task": "cpp_mujoco/HarvestSand-v0"}, ["debug"]).cpp   # calibrated, the task's range
+    assert default.pacc == "calibrated" and default.score_range == SCORE_RANGE["reach"]["HarvestSand-v0"]
+    cal = resolve({"run.agent": "cpp_no_umpr", "ls_imagine.affordance_labels": "zoom"}, ["debug"]).cpp
+    assert cal.score_range == SCORE_RANGE["zoom"]["HarvestLog-v0"] and cal.memory.progress_similarity == "reward_weighted"
     assert not cal.regulator.modulate                       # the ablation switch is kept
     # an explicit setting wins over what the mode derives
-    raw = resolve({"cpp.pacc": "calibrated", "cpp.memory.progress_similarity": "max_cos"}, ["debug"]).cpp
-    assert raw.memory.progress_similarity == "max_cos" and raw.score_range == SCORE_RANGE["reach"]
+    raw = resolve({"cpp.memory.progress_similarity": "max_cos"}, ["debug"]).cpp
+    assert raw.memory.progress_similarity == "max_cos" and raw.score_range == SCORE_RANGE["reach"]["HarvestLog-v0"]
     with pytest.raises(ValueError, match="expected one of paper, calibrated"):
         resolve({"cpp.pacc": "tuned"}, ["debug"])
     with pytest.raises(ValueError, match="has none"):
@@ -297,7 +298,7 @@ def test_ls_imagine_and_cpp_sections_are_run_config():
     from cpp_mujoco.affordance.predictor import SCORE_RANGE
 
     d = resolve({"run.agent": "cpp_no_umpr"}, ["debug"])
-    assert d.cpp.regulator.score_range == SCORE_RANGE["reach"]
+    assert d.cpp.regulator.score_range == SCORE_RANGE["reach"]["HarvestLog-v0"]
     assert not d.cpp.regulator.modulate and d.ls_imagine.zoomed_std == 2.0
     diff = config_diff(d.to_dict(), resolve({"run.agent": "cpp_no_umpr", "cpp.regulator.lambda_u": 0.3},
                                             ["debug"]).to_dict())
