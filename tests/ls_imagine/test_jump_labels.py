@@ -86,6 +86,18 @@ def test_delta_and_G_resolution():
     assert lab.pending == []
 
 
+def test_an_uncentred_zoom_is_no_jump_label_but_resolves_delta_and_G():
+    """LS-Imagine computes Δ and G for every zoomed step (is_zoomed), centred or not; only the jump
+    head's label asks for the centred peak."""
+    lab = JumpLabeler(gamma=1.0)
+    _warm(lab)
+    res = lab.push(score=0.1, concentration=0.9, zoom_score=0.5, centred=False)
+    assert res.is_zoomed and not res.jump and lab.pending == [res.index]
+    lab.push(score=0.3, concentration=0.0, reward=0.0, intrinsic=0.2)
+    done = lab.push(score=0.6, concentration=0.0).resolved
+    assert done == [Resolved(res.index, 2, pytest.approx(0.2), False)]
+
+
 def test_delta_one_gives_G_zero():
     lab = JumpLabeler(gamma=0.9)
     _warm(lab)
