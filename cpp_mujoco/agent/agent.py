@@ -14,8 +14,9 @@ Training batches (`train`): numpy arrays or tensors of shape (B, T, ...):
   "reward"       float32 (B, T): reward received on arriving at obs t
   "is_first"     bool (B, T)
   "is_terminal"  bool (B, T): obs t is terminal (continue target = 1 - is_terminal)
-  optional       "wm_cond" (B, T, C_wm), "ac_cond" (B, T, C_ac), "loss_mask" (B, T), and any
-                 keys named by extra heads' `target` / `mask`.
+  optional       "wm_cond" (B, T, C_wm), "ac_cond" (B, T, C_ac), "loss_mask" (B, T),
+                 "entropy_scale" (B, T) (multiplies the actor's entropy coefficient per imagination
+                 start; CPP's Eq. 2), and any keys named by extra heads' `target` / `mask`.
 """
 
 from __future__ import annotations
@@ -93,6 +94,18 @@ def build_networks(obs_space: gym.spaces.Dict, act_space: gym.Space, config: Age
     behavior = ActorCritic(wm.feat_dim, actions.size, config.behavior, config.world_model.bins,
                            continuous=actions.continuous)
     return wm, behavior
+
+
+@dataclasses.dataclass
+class Rollout:
+    """What `Agent._imagine_rollout` returns: N imagined trajectories, each tied to the batch step
+    whose conditioning it takes."""
+
+    latent: Latent  # (N, H + 1, ...) s_0..s_H
+    action: Tensor  # (N, H, A) a_0..a_{H-1}
+    source: Tensor  # (N,) int64: flat index into the batch's B * T steps
+    cont0: Tensor | None = None  # (N,) c_0; None: the source steps' continue (1 - is_terminal)
+    fields: dict[str, Tensor] = dataclasses.field(default_factory=dict)  # more trajectory fields
 
 
 class Agent:
@@ -253,7 +266,10 @@ class Agent:
 
     @torch.no_grad()
     def _imagine_for_training(self, post: Latent, data: dict[str, Tensor]) -> Trajectory:
-        """Imagine `horizon` steps from every posterior state of the batch (B * T starts)."""
+        """Imagine `horizon` steps from every posterior state of the batch (B * T starts) and from
+        any starts an extension's rollout adds (`_imagine_rollout`). Each trajectory takes its
+        conditioning (wm_cond, ac_cond, the optional batch key "entropy_scale") and c_0 from its
+        source step (`Rollout.source`), unless the rollout gives its own c_0."""
         horizon = self.config.behavior.horizon
         start = post.map(lambda x: x.reshape(-1, *x.shape[2:]))
         n = start.deter.shape[0]
@@ -261,27 +277,39 @@ class Agent:
         def flat(key: str) -> Tensor | None:
             return data[key].reshape(n, -1).float() if key in data else None
 
-        wm_cond, ac_cond = flat("wm_cond"), flat("ac_cond")
-
-        def act(s: Latent) -> Tensor:
+        def act(s: Latent, ac_cond: Tensor | None) -> Tensor:
             return self.behavior.actor_dist(self.behavior.inputs(s.feat(), ac_cond)).sample()
 
-        latents, actions, extra = self._imagine_rollout(start, act, horizon, wm_cond, data)
-        feat = latents.feat()
-        assert feat.shape == (n, horizon + 1, self.wm.feat_dim), feat.shape
+        rollout = self._imagine_rollout(start, act, horizon, flat("wm_cond"), flat("ac_cond"), data)
+        source = rollout.source
+        m = source.shape[0]
+
+        def per_trajectory(key: str) -> Tensor | None:
+            x = flat(key)
+            return None if x is None else x[source]
+
+        wm_cond, ac_cond = per_trajectory("wm_cond"), per_trajectory("ac_cond")
+        scale = per_trajectory("entropy_scale")
+        feat = rollout.latent.feat()
+        assert feat.shape == (m, horizon + 1, self.wm.feat_dim), feat.shape
         cond = None if wm_cond is None else wm_cond[:, None].expand(-1, horizon, -1)
         reward = self.wm.imagined_reward(feat[:, 1:], cond)
-        cont = torch.cat([data["cont"].reshape(n, 1), self.wm.continue_prob(feat[:, 1:], cond)], 1)
-        return self.trajectory_cls(feat=feat, action=actions, reward=reward, cont=cont, cond=ac_cond, **extra)
+        cont0 = data["cont"].reshape(n)[source] if rollout.cont0 is None else rollout.cont0
+        assert cont0.shape == (m,), cont0.shape
+        cont = torch.cat([cont0[:, None].float(), self.wm.continue_prob(feat[:, 1:], cond)], 1)
+        return self.trajectory_cls(feat=feat, action=rollout.action, reward=reward, cont=cont, cond=ac_cond,
+                                   entropy_scale=None if scale is None else scale.reshape(m), **rollout.fields)
 
     trajectory_cls = Trajectory
 
     def _imagine_rollout(self, start: Latent, act, horizon: int, wm_cond: Tensor | None,
-                         data: dict[str, Tensor]) -> tuple[Latent, Tensor, dict[str, Tensor]]:
-        """(states (N, H+1), actions (N, H, A), extra trajectory fields): the rollout an
-        extension replaces (LS-Imagine's mixed imagination) while the bookkeeping stays here."""
-        latents, actions = self.wm.imagine(start, act, horizon, wm_cond)
-        return latents, actions, {}
+                         ac_cond: Tensor | None, data: dict[str, Tensor]) -> Rollout:
+        """The imagined trajectories from the B * T starts `start` (N, ...), whose conditioning is
+        wm_cond, ac_cond (N, C) or None; act(s, ac_cond) samples the actor. An extension replaces it
+        (LS-Imagine's mixed imagination, with more starts) while the bookkeeping stays in
+        `_imagine_for_training`."""
+        latents, actions = self.wm.imagine(start, lambda s: act(s, ac_cond), horizon, wm_cond)
+        return Rollout(latents, actions, torch.arange(start.deter.shape[0], device=start.deter.device))
 
     # -- checkpoints --------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:

@@ -11,11 +11,14 @@
     `context_dim(A) = 2A + 8` (32 for 12 actions, at every preset; docs/cpp.md).
     The core holds ac_cond fixed along each imagined trajectory.
   * Eq. 2's η(φ): w_explore(φ)/0.5 multiplies the actor's entropy coefficient, per imagination
-    start, from the batch key "entropy_scale" (B, T) -> `Trajectory.entropy_scale` (N,).
-  * Eq. 12 in imagination: the jump threshold of each imagination start is UMPR's θ_t
-    (Eqs. 23-28) at that step, from the batch key `THETA_KEY` (B, T), which the cognition
-    observer stores. A batch without it is refused: a silent fallback to LS-Imagine's constant
-    would make `cpp` and `cpp_no_umpr` imagine alike.
+    start, from the batch key "entropy_scale" (B, T), which the core gathers per trajectory into
+    `Trajectory.entropy_scale` (N,) (zoomed starts and branches take their source step's).
+  * Eq. 12 belongs to data collection (the cognition observer's jump flag at θ_t, from which the
+    jump labels are built). Imagination jumps by LS-Imagine's rule and threshold
+    (`ls_imagine.jump_threshold`, 0.5, and `ls_imagine.jump_prob`): the jump head already learned
+    from labels gated by θ_t, so thresholding it at θ_t again would count θ twice
+    (docs/decisions.md "CPP imagines with LS-Imagine's jump rule, not θ_t"). θ_t stays in replay
+    (`THETA_KEY`) for the viewer and the diagnostics.
 
 `embed_dim` (the size of the cognition features, the encoder's embedding) is known once the
 world model is built.
@@ -42,16 +45,12 @@ from cpp_mujoco.ls_imagine.long_term import (
     with_affordance,
     with_ls_heads,
 )
-from cpp_mujoco.ls_imagine.mixed_imagination import (
-    LSActorCritic,
-    LSTrajectory,
-    decide_jump,
-)
+from cpp_mujoco.ls_imagine.mixed_imagination import LSActorCritic
 
 Tensor = torch.Tensor
 PHASE_DIM = 3  # explore / approach / complete (Eq. 16)
 CONDITIONED_HEADS = ("reward", "intrinsic")
-THETA_KEY = "theta"  # replay / batch key of θ_t, written by the cognition observer
+THETA_KEY = "theta"  # replay key of θ_t, written by the cognition observer (viewer, diagnostics)
 
 
 def cpp_core_config(config: AgentConfig, num_actions: int) -> AgentConfig:
@@ -78,7 +77,6 @@ class CPPAgent(LSImagineAgent):
         self.variant = variant
         if variant.ls.affordance_channel:
             obs_space = with_affordance(obs_space)
-        self.jump_fn = decide_jump
         self.context_dim = context_dim(int(act_space.n))
         config = cpp_core_config(with_ls_heads(variant.core, variant.ls, long_term=True), int(act_space.n))
         Agent.__init__(self, obs_space, act_space, config)
@@ -93,25 +91,9 @@ class CPPAgent(LSImagineAgent):
                                  return_end=self.variant.ls.return_end)
         return wm, behavior
 
-    def policy(self, obs: dict[str, Any], state=None, mode="sample", predict: bool = True):
+    def policy(self, obs: dict[str, Any], state=None, mode="sample", predict: bool = True, generator=None):
         # The cognition observer reads info["prior_recon"] / info["prior_reward"] (ε_o, r̂ of Eq. 19).
-        return super().policy(obs, state, mode=mode, predict=predict)
-
-    def jump_threshold(self, data: dict[str, Tensor], n: int) -> Tensor:
-        """Eq. 12: θ_t of each of the `n` imagination starts (N,)."""
-        if THETA_KEY not in data:
-            raise KeyError(f"CPP imagination needs the batch key {THETA_KEY!r} (θ_t of UMPR, Eqs. 23-28); "
-                           f"got keys {sorted(data)}")
-        return data[THETA_KEY].reshape(n).float()
-
-    @torch.no_grad()
-    def _imagine_for_training(self, post, data: dict[str, Tensor]) -> LSTrajectory:
-        traj = super()._imagine_for_training(post, data)
-        if "entropy_scale" in data:
-            # Eq. 2 / docs/cpp.md item 17: η(φ) = w_explore(φ)/0.5 scales the entropy bonus.
-            n = traj.feat.shape[0]
-            traj.entropy_scale = data["entropy_scale"].reshape(n).float()
-        return traj
+        return super().policy(obs, state, mode=mode, predict=predict, generator=generator)
 
     def state_dict(self) -> dict[str, Any]:
         state = super().state_dict()

@@ -13,11 +13,12 @@ interface (`policy`, `train`, `imagine`, `decode`, `state_dict`, `load_state_dic
 VariantConfig. For ls_imagine, `agent.obs_space` includes the "affordance" key
 (`long_term.with_affordance`) when `ls.affordance_channel`.
 
-Hooks for CPP (layered on by subclassing LSImagineAgent): `jump_fn(p_jump, p_end, threshold)`
-(default `decide_jump`), `jump_threshold(data, n)` (default: `ls.jump_threshold` for every start;
-CPP reads θ_t per start from the batch), `behavior.return_fn` (default
-`delta_lambda_return`), and the core's `wm_cond` / `ac_cond` batch and policy keys, which flow
-through the subclassed world model and behaviour unchanged.
+Training imagination (`LSImagineAgent._imagine_rollout`, mixed_imagination's module docstring):
+the B*T posterior starts plus the zoomed posteriors of the batch's zoomed steps (`ls.zoomed_starts`),
+mixed imagination with LS-Imagine's stochastic jump rule (`ls.jump_threshold`, `ls.jump_prob`), then
+the branched sequences (`ls.branch_sequences`). CPP layers on by subclassing LSImagineAgent: its
+`wm_cond` / `ac_cond` / `entropy_scale` batch keys flow through the core's per-trajectory
+conditioning unchanged, and `behavior.return_fn` (default `delta_lambda_return`) is replaceable.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from typing import Any, Literal
 import gymnasium as gym
 import torch
 
-from cpp_mujoco.agent.agent import Agent, PolicyState
+from cpp_mujoco.agent.agent import Agent, PolicyState, Rollout
 from cpp_mujoco.agent.behavior import ActorCritic
 from cpp_mujoco.agent.config import AgentConfig, to_dict
 from cpp_mujoco.agent.rssm import Latent
@@ -43,10 +44,13 @@ from .long_term import (
     with_ls_heads,
 )
 from .mixed_imagination import (
-    JumpFn,
+    BATCH_START,
+    BRANCH,
+    ZOOMED_START,
     LSActorCritic,
     LSTrajectory,
-    decide_jump,
+    branch_sequences,
+    cat_latents,
     mixed_imagine,
 )
 
@@ -109,7 +113,6 @@ class LSImagineAgent(DreamerV3Agent):
         self.variant = variant
         if variant.ls.affordance_channel:
             obs_space = with_affordance(obs_space)
-        self.jump_fn: JumpFn = decide_jump
         Agent.__init__(self, obs_space, act_space, with_ls_heads(variant.core, variant.ls, long_term=True))
 
     def build_networks(self, obs_space: gym.spaces.Dict, act_space: gym.spaces.Discrete, config: AgentConfig
@@ -120,27 +123,22 @@ class LSImagineAgent(DreamerV3Agent):
                                  return_end=self.variant.ls.return_end)
         return wm, behavior
 
-    # -- hooks --------------------------------------------------------------------------------
-    def jump_threshold(self, data: dict[str, Tensor], n: int) -> Tensor | float:
-        """The jump threshold of the `n` imagination starts: LS-Imagine's constant."""
-        return self.variant.ls.jump_threshold
-
     # -- imagination --------------------------------------------------------------------------
     @torch.no_grad()
     def imagine(self, start: PolicyState | Latent, horizon: int, mode: Literal["sample", "mode"] = "sample",
-                wm_cond: Tensor | None = None, ac_cond: Tensor | None = None,
-                threshold: Tensor | float | None = None) -> dict[str, Any]:
-        """Mixed imagination from `start` (N, ...). Returns the core's keys (latent (N, H+1),
-        action, reward, cont (N, H)) plus is_jump (N, H) bool, delta, long_return (N, H) and
-        long_latent (N, H): s'_t where a step jumped (decode it to see the jump's landing)."""
+                wm_cond: Tensor | None = None, ac_cond: Tensor | None = None) -> dict[str, Any]:
+        """Mixed imagination from `start` (N, ...) with the training rule (jump_threshold,
+        jump_prob; no extra starts, no branches). Returns the core's keys (latent (N, H+1), action,
+        reward, cont (N, H)) plus is_jump (N, H) bool, delta, long_return (N, H) and long_latent
+        (N, H): s'_t where a step jumped (decode it to see the jump's landing)."""
         latent = start.latent if isinstance(start, PolicyState) else start
 
         def act(s: Latent) -> Tensor:
             dist = self.behavior.actor_dist(self.behavior.inputs(s.feat(), ac_cond))
             return dist.sample() if mode == "sample" else dist.mode()
 
-        threshold = self.variant.ls.jump_threshold if threshold is None else threshold
-        out = mixed_imagine(self.wm, latent, act, horizon, wm_cond, threshold, self.jump_fn)
+        ls = self.variant.ls
+        out = mixed_imagine(self.wm, latent, act, horizon, wm_cond, ls.jump_threshold, ls.jump_prob)
         feat = out["latent"].feat()[:, 1:]
         cond = None if wm_cond is None else wm_cond[:, None].expand(-1, horizon, -1)
         out["action"] = self._env_action(out["action"])
@@ -151,10 +149,44 @@ class LSImagineAgent(DreamerV3Agent):
     trajectory_cls = LSTrajectory
 
     def _imagine_rollout(self, start: Latent, act, horizon: int, wm_cond: Tensor | None,
-                         data: dict[str, Tensor]) -> tuple[Latent, Tensor, dict[str, Tensor]]:
+                         ac_cond: Tensor | None, data: dict[str, Tensor]) -> Rollout:
+        """LS-Imagine's training imagination (mixed_imagination's module docstring, steps 1-3):
+        trajectories [B*T batch starts, R zoomed starts, Y branches], each with its source step."""
+        ls = self.variant.ls
         n = start.deter.shape[0]
-        out = mixed_imagine(self.wm, start, act, horizon, wm_cond, self.jump_threshold(data, n), self.jump_fn)
-        return out["latent"], out["action"], {k: out[k] for k in ("delta", "long_return", "is_jump")}
+        source = torch.arange(n, device=start.deter.device)
+        zoomed = self.wm.last_zoomed if ls.zoomed_starts else None
+        if zoomed is not None:  # the zoomed posteriors of this batch's last `wm.loss`
+            rows = zoomed.rows.to(source.device)
+            assert rows.shape == zoomed.latent.deter.shape[:1], (rows.shape, zoomed.latent.deter.shape)
+            if rows.numel() and not (0 <= int(rows.min()) and int(rows.max()) < n):
+                raise ValueError(f"zoomed rows must index the batch's {n} steps, got {rows.min()}..{rows.max()}")
+            start = cat_latents([start, zoomed.latent])
+            source = torch.cat([source, rows])
+        pick = lambda x: None if x is None else x[source]  # noqa: E731  per-trajectory conditioning
+        wm_cond, ac_cond = pick(wm_cond), pick(ac_cond)
+        out = mixed_imagine(self.wm, start, lambda s: act(s, ac_cond), horizon, wm_cond,
+                            ls.jump_threshold, ls.jump_prob)
+        m = source.shape[0]
+        latent, action = out["latent"], out["action"]
+        fields = {k: out[k] for k in ("delta", "long_return", "is_jump")}
+        fields["origin"] = torch.where(torch.arange(m, device=source.device) < n, BATCH_START, ZOOMED_START)
+        cont0 = data["cont"].reshape(n)[source].float()
+        if ls.branch_sequences:
+            rows, b_latent, b_action = branch_sequences(
+                self.wm, latent, lambda s, r: act(s, None if ac_cond is None else ac_cond[r]), horizon, wm_cond,
+                ls.jump_threshold, ls.jump_prob)
+            if b_latent is not None:
+                y = rows.shape[0]
+                latent, action = cat_latents([latent, b_latent]), torch.cat([action, b_action])
+                source = torch.cat([source, source[rows]])
+                ones = torch.ones(y, horizon, device=source.device)
+                fields = {"delta": torch.cat([fields["delta"], ones]),
+                          "long_return": torch.cat([fields["long_return"], torch.zeros_like(ones)]),
+                          "is_jump": torch.cat([fields["is_jump"], torch.zeros_like(ones, dtype=torch.bool)]),
+                          "origin": torch.cat([fields["origin"], torch.full_like(rows, BRANCH)])}
+                cont0 = torch.cat([cont0, torch.ones(y, device=source.device)])  # weights start at 1
+        return Rollout(latent, action, source, cont0, fields)
 
 
 def require_discrete(agent_name: str, act_space: gym.Space) -> None:

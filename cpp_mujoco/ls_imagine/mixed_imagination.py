@@ -1,15 +1,29 @@
 """LS-Imagine's mixed long short-term imagination and the Δ-aware lambda return
 (docs/design.md "Mixed imagination and the Δ-aware return").
 
-Mixed imagination (vectorised over the N starts, no per-sample Python loops). At imagined step t
-with state s_t:
+Imagination for training (`LSImagineAgent._imagine_rollout`), vectorised over the starts, no
+per-sample Python loops; every random draw comes from torch's global generator:
 
-  P_jump = jump head(f_t),  P_end = 1 - continue head(f_t)
-  jump_t = decide_jump(P_jump, P_end, threshold)          default: P_jump * (1 - P_end) > 0.5
-  s'_t   = long-term prior step from s_t with the jump action         (where jump_t)
-  a_t    ~ pi(. | s'_t if jump_t else s_t)
-  s_{t+1} = prior step (s'_t if jump_t else s_t, a_t)     a jump = long-term transition + one ordinary step
-  Δ_t = delta head([f_t, f'_t]) where jump_t, else 1;  G_t = long_return head([f_t, f'_t]) where jump_t, else 0
+ 1. Starts: the B*T posterior states of the batch and, with `zoomed_starts`, the R zoomed posteriors
+    s'_t of its zoomed steps (`LongTermWorldModel.last_zoomed`); each start takes its conditioning
+    (wm_cond, ac_cond, entropy_scale) and c_0 from the batch step it came from.
+ 2. Mixed imagination (`mixed_imagine`) from the N = B*T + R starts. At imagined step t with state s_t:
+
+      I_t    = P_jump (1 - P_end)      P_jump = jump head(f_t), P_end = 1 - continue head(f_t)
+      jump_t = jump_rule(I_t): I_t > jump_threshold (0.5) and u_t < jump_prob (0.7), u_t ~ U[0, 1)
+      s'_t   = long-term prior step from s_t with the jump action         (where jump_t)
+      a_t    ~ pi(. | s'_t if jump_t else s_t)
+      s_{t+1} = prior step (s'_t if jump_t else s_t, a_t)     a jump = long-term transition + one ordinary step
+      Δ_t = delta head([f_t, f'_t]) where jump_t, else 1;  G_t = long_return head([f_t, f'_t]) where jump_t, else 0
+
+ 3. Branched sequences (`branch_sequences`, with `branch_sequences`; LS-Imagine's "data
+    augmentation"): per sequence, its state s_k of highest I over s_0..s_H; where jump_rule(I_k)
+    holds (a fresh draw), a branch starts there: the long-term transition s_k -> s'_k, one ordinary
+    step, then H ordinary steps (no jumps). The Y branches join the batch as ordinary trajectories
+    (Δ = 1, G = 0, no jump steps) with c_0 = 1 (LS-Imagine's trajectory weights start at 1) and
+    their source sequence's conditioning. Each sequence branches at most once.
+
+Trajectories are ordered [B*T batch starts, R zoomed starts, Y branches] (`LSTrajectory.origin`).
 
 Δ-aware lambda return (docs/design.md "Mixed imagination and the Δ-aware return", after LS-Imagine's
 Eq. for jumpy imagination), with rewards r_{t+1} (extrinsic + intrinsic heads at s_{t+1}), values v_t,
@@ -31,8 +45,8 @@ discounts gamma^(Δ_t) c_{t+1} in the trajectory weights w_t = c_0 prod_{k<t} ga
 the actor term (log-prob and entropy) masked at jump steps (their action was taken from s'_t, not s_t).
 The critic learns at every step.
 
-Hooks for CPP: `decide_jump` / the agent's `jump_fn` take a per-start threshold (N,), and
-`LSActorCritic.return_fn` is replaceable.
+The return is replaceable for CPP (`LSActorCritic.return_fn`); CPP imagines with the jump rule
+above (docs/decisions.md "CPP imagines with LS-Imagine's jump rule, not θ_t").
 """
 
 from __future__ import annotations
@@ -80,13 +94,16 @@ def delta_lambda_return(reward: Tensor, value: Tensor, cont: Tensor, delta: Tens
     return torch.stack(returns[::-1][:-1], 1)
 
 
-def decide_jump(p_jump: Tensor, p_end: Tensor, threshold: Tensor | float = 0.5) -> Tensor:
-    """LS-Imagine's jump rule: P_jump * (1 - P_end) > threshold; (N,) -> bool (N,)."""
-    return p_jump * (1.0 - p_end) > threshold
+def jump_rule(indicator: Tensor, threshold: float = 0.5, jump_prob: float = 1.0) -> Tensor:
+    """LS-Imagine's stochastic jump rule on the jump indicator I = P_jump (1 - P_end): I > threshold
+    and a uniform draw below jump_prob (one draw per element, torch's global generator). 1 makes it
+    deterministic, 0 never jumps. (...) -> bool (...)."""
+    return (indicator > threshold) & (torch.rand_like(indicator) < jump_prob)
 
 
-JumpFn = Callable[[Tensor, Tensor, "Tensor | float"], Tensor]
-ReturnFn = Callable[..., Tensor]
+def decide_jump(p_jump: Tensor, p_end: Tensor, threshold: float = 0.5, jump_prob: float = 1.0) -> Tensor:
+    """The jump decision of an imagined state: `jump_rule` on P_jump (1 - P_end); (N,) -> bool (N,)."""
+    return jump_rule(p_jump * (1.0 - p_end), threshold, jump_prob)
 
 
 def where_latent(cond: Tensor, a: Latent, b: Latent) -> Latent:
@@ -94,10 +111,16 @@ def where_latent(cond: Tensor, a: Latent, b: Latent) -> Latent:
     return Latent(*(torch.where(cond.reshape(-1, *[1] * (x.dim() - 1)), x, y) for x, y in zip(a, b)))
 
 
+def cat_latents(latents: list[Latent]) -> Latent:
+    """Latents (N_i, ...) concatenated along the leading axis."""
+    return Latent(*(torch.cat(xs, 0) for xs in zip(*latents)))
+
+
 def mixed_imagine(wm, start: Latent, policy: Callable[[Latent], Tensor], horizon: int,
-                  cond: Tensor | None = None, threshold: Tensor | float = 0.5,
-                  jump_fn: JumpFn = decide_jump, allow_jump: bool = True) -> dict[str, Tensor | Latent]:
-    """Mixed long short-term imagination from `start` (N, ...) with a `LongTermWorldModel`.
+                  cond: Tensor | None = None, threshold: float = 0.5,
+                  jump_prob: float = 1.0) -> dict[str, Tensor | Latent]:
+    """Mixed long short-term imagination from `start` (N, ...) with a `LongTermWorldModel` (module
+    docstring, step 2): each step jumps where `decide_jump(P_jump, P_end, threshold, jump_prob)`.
 
     policy(s) -> one-hot env action (N, A). Returns states (N, H + 1) with s_0 = start, actions
     (N, H, A), is_jump bool (N, H), delta (N, H), long_return (N, H) and the long-term states
@@ -107,12 +130,9 @@ def mixed_imagine(wm, start: Latent, policy: Callable[[Latent], Tensor], horizon
     for _ in range(horizon):
         s = states[-1]
         feat = s.feat()
-        if allow_jump:
-            p_jump = wm.jump_prob(feat, cond)
-            p_end = 1.0 - wm.continue_prob(feat, cond)
-            jump = jump_fn(p_jump, p_end, threshold).reshape(n).bool()
-        else:
-            jump = torch.zeros(n, dtype=torch.bool, device=feat.device)
+        p_jump = wm.jump_prob(feat, cond)
+        p_end = 1.0 - wm.continue_prob(feat, cond)
+        jump = decide_jump(p_jump, p_end, threshold, jump_prob).reshape(n)
         ones = torch.ones(n, device=feat.device)
         if bool(jump.any()):
             s_long = wm.long_step(s, cond)
@@ -133,6 +153,43 @@ def mixed_imagine(wm, start: Latent, policy: Callable[[Latent], Tensor], horizon
             "delta": torch.stack(deltas, 1), "long_return": torch.stack(gs, 1), "long_latent": Latent.stack(longs)}
 
 
+def branch_sequences(wm, latent: Latent, policy: Callable[[Latent, Tensor], Tensor], horizon: int,
+                     cond: Tensor | None = None, threshold: float = 0.5, jump_prob: float = 1.0
+                     ) -> tuple[Tensor, Latent | None, Tensor | None]:
+    """LS-Imagine's branched sequences (module docstring, step 3) from imagined sequences `latent`
+    (N, L, ...) with their wm conditioning `cond` (N, C) or None.
+
+    Per sequence: k = argmax_k I_k over its L states (I = P_jump (1 - P_end)); it branches where
+    `jump_rule(I_k, threshold, jump_prob)` holds. A branch is the long-term transition s_k -> s'_k,
+    one ordinary step with a ~ pi(. | s'_k), then `horizon` ordinary steps. policy(s, rows) -> one-hot
+    action for states s (Y, ...) of the source sequences `rows` (Y,). Returns (rows (Y,) int64, the
+    branches' states (Y, horizon + 1, ...), actions (Y, horizon, A)); (empty rows, None, None) when
+    no sequence branches."""
+    n, length = latent.deter.shape[:2]
+    feat = latent.feat()
+    seq_cond = None if cond is None else cond[:, None].expand(-1, length, -1)
+    indicator = wm.jump_prob(feat, seq_cond) * wm.continue_prob(feat, seq_cond)
+    assert indicator.shape == (n, length), indicator.shape
+    best, at = indicator.max(1)  # (N,): each sequence's highest indicator and its step
+    rows = torch.nonzero(jump_rule(best, threshold, jump_prob)).squeeze(-1)
+    if rows.numel() == 0:
+        return rows, None, None
+    state = latent.map(lambda x: x[rows, at[rows]])  # (Y, ...): s_k of each branching sequence
+    cond = None if cond is None else cond[rows]
+    act = lambda s: policy(s, rows)  # noqa: E731
+    landed = wm.long_step(state, cond)
+    first = wm.rssm.img_step(landed, wm.pad_action(act(landed)), cond)
+    states, actions = wm.imagine(first, act, horizon, cond)
+    assert states.deter.shape[:2] == (rows.shape[0], horizon + 1), states.deter.shape
+    return rows, states, actions
+
+
+ReturnFn = Callable[..., Tensor]
+
+# Where an imagined trajectory starts (`LSTrajectory.origin`).
+BATCH_START, ZOOMED_START, BRANCH = 0, 1, 2
+
+
 @dataclass
 class LSTrajectory(Trajectory):
     """An imagined mixed trajectory: the core's fields plus per-step jump bookkeeping (N, H)."""
@@ -140,6 +197,7 @@ class LSTrajectory(Trajectory):
     delta: Tensor | None = None  # Δ_t, 1 for ordinary steps
     long_return: Tensor | None = None  # G_t (mean), 0 for ordinary steps
     is_jump: Tensor | None = None  # bool
+    origin: Tensor | None = None  # (N,) int64: BATCH_START, ZOOMED_START or BRANCH; None: all BATCH_START
 
 
 class LSActorCritic(ActorCritic):
@@ -177,6 +235,12 @@ class LSActorCritic(ActorCritic):
     def loss(self, traj: Trajectory) -> tuple[Tensor, Tensor, dict[str, Tensor]]:
         actor_loss, critic_loss, metrics = super().loss(traj)
         delta, _, is_jump = self._jumps(traj)
-        metrics["imagine/jump_rate"] = is_jump.float().mean()
+        origin = getattr(traj, "origin", None)
+        if origin is None:
+            origin = torch.full(is_jump.shape[:1], BATCH_START, dtype=torch.long, device=is_jump.device)
+        mixed = origin != BRANCH  # branches never jump: the rate is over the mixed sequences' steps
+        metrics["imagine/jump_rate"] = is_jump[mixed].float().mean()
         metrics["imagine/delta_mean"] = delta[is_jump].mean() if bool(is_jump.any()) else torch.ones(())
+        metrics["imagine/zoomed_starts"] = (origin == ZOOMED_START).sum().float()
+        metrics["imagine/branches"] = (origin == BRANCH).sum().float()
         return actor_loss, critic_loss, metrics

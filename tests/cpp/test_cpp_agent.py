@@ -1,5 +1,6 @@
 """CPP agent: φ reaches the prior, reward heads and decoder (Eq. 11); [φ, c] conditions the
-actor-critic (Eq. 14); entropy_scale multiplies the entropy coefficient (Eq. 2); ablation configs."""
+actor-critic (Eq. 14); entropy_scale multiplies the entropy coefficient (Eq. 2); imagination jumps by
+LS-Imagine's rule, not at the stored θ_t (Eq. 12 is data collection's); ablation configs."""
 
 import copy
 import dataclasses
@@ -103,10 +104,11 @@ def test_entropy_scale_multiplies_entropy_coefficient(agent):
         _, post, _ = agent.wm.loss(data)
     torch.manual_seed(0)
     traj = agent._imagine_for_training(post, data)
-    assert traj.entropy_scale.shape == (B * T,) and (traj.entropy_scale == 2).all()
+    n = traj.feat.shape[0]   # B * T batch starts, plus zoomed starts and branches, each with its step's
+    assert n >= B * T and traj.entropy_scale.shape == (n,) and (traj.entropy_scale == 2).all()
 
     def actor_loss(scale):
-        t = dataclasses.replace(traj, entropy_scale=None if scale is None else torch.full((B * T,), float(scale)))
+        t = dataclasses.replace(traj, entropy_scale=None if scale is None else torch.full((n,), float(scale)))
         return copy.deepcopy(agent.behavior).loss(t)[0].item()
 
     l0, l1, l2, ldef = actor_loss(0.0), actor_loss(1.0), actor_loss(2.0), actor_loss(None)
@@ -115,26 +117,29 @@ def test_entropy_scale_multiplies_entropy_coefficient(agent):
     assert l2 < l0                                # the entropy bonus lowers the loss
 
 
-def test_imagination_jumps_at_the_stored_theta(agent):
-    """Eq. 12 in imagination: each start's threshold is the θ_t the cognition observer stored with
-    that step (a mismatch between the key it writes and the one the agent reads once left every
-    start at LS-Imagine's 0.5)."""
+def test_imagination_ignores_the_stored_theta(agent):
+    """Eq. 12 is applied while acting (the observer's jump flag at θ_t gates the jump labels); the
+    jump head learned from those labels, so imagination thresholds P_jump (1 - P_end) at
+    LS-Imagine's 0.5, whatever θ_t the batch stores (θ_t stays in replay for the viewer)."""
     from cpp_mujoco.cpp.observer import COG_FIELDS
 
-    assert THETA_KEY in COG_FIELDS                      # the observer stores what the agent reads
+    assert THETA_KEY in COG_FIELDS and agent.variant.ls.jump_threshold == 0.5
     data = agent.wm.preprocess(agent._to_torch(batch(agent)))
-    threshold = agent.jump_threshold(data, B * T)
-    assert torch.equal(threshold, data[THETA_KEY].reshape(-1).float())
-    seen = []
-    agent = copy.deepcopy(agent)
-    agent.jump_fn = lambda p_jump, p_end, th: seen.append(th) or p_jump > 2.0   # records, never jumps
     with torch.no_grad():
         _, post, _ = agent.wm.loss(data)
-        agent._imagine_for_training(post, data)
-    assert seen and all(torch.equal(th, threshold) for th in seen)
-    del data[THETA_KEY]
-    with pytest.raises(KeyError, match=THETA_KEY):
-        agent.jump_threshold(data, B * T)
+    agent = copy.deepcopy(agent)
+    # P_jump (1 - P_end) = 0.3 at every state: below 0.5, above a low θ_t.
+    agent.wm.jump_prob = lambda feat, cond=None: torch.full(feat.shape[:-1], 0.3)
+    agent.wm.continue_prob = lambda feat, cond=None: torch.ones(feat.shape[:-1])
+    runs = []
+    for theta in (0.1, 0.9, None):   # a low, a high and no stored θ_t
+        d = {k: v for k, v in data.items() if k != THETA_KEY}
+        if theta is not None:
+            d[THETA_KEY] = torch.full((B, T), theta)
+        torch.manual_seed(0)
+        runs.append(agent._imagine_for_training(post, d))
+        assert not runs[-1].is_jump.any(), theta   # 0.3 < 0.5: no jump, even where θ_t = 0.1
+        torch.testing.assert_close(runs[-1].feat, runs[0].feat)
 
 
 def test_trains_with_conditioning(agent):
