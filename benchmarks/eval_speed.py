@@ -2,11 +2,12 @@
 
 A run of `--agent` at the `cpu` sizes is made with no updates (its networks as initialised: the
 cost of a step does not depend on what the weights learned), then its checkpoint plays the same
-`--episodes` held-out seeds with `--parallel` envs batched (training.episodes.run_episodes: policy,
-U-Net, affordance score and cognition once per step on the whole batch), one torch thread. It
-reports env steps/s per batch size, the speed-up over one env, and whether the episodes came out
-the same (the actor's mode is deterministic, so they should, up to the float differences of
-batched matmuls).
+`--episodes` held-out seeds with `--parallel` envs batched (training.episodes.run_episodes: the
+policy once per step on the whole batch, each row drawing from its episode's own generator; the
+evaluators, U-Net and cognition, per episode), one torch thread. It reports env steps/s per batch
+size, the speed-up over one env, and whether the episodes came out the same as with one env
+(returns, lengths and how often each action was taken; they should be, whatever the batch:
+docs/design.md "Training and evaluation").
 
     MUJOCO_GL=egl python benchmarks/eval_speed.py --agents dreamerv3 cpp --out benchmarks/results/eval_speed
 """
@@ -52,7 +53,8 @@ def time_eval(logdir: Path, episodes: int, parallel: int) -> dict:
         env.close()
     steps = sum(r["steps"] for r in results)
     return {"parallel": parallel, "env_steps": steps, "seconds": seconds, "env_steps_per_s": steps / seconds,
-            "returns": [r["return"] for r in results], "lengths": [r["steps"] for r in results]}
+            "returns": [r["return"] for r in results], "lengths": [r["steps"] for r in results],
+            "actions": [r.get("actions") for r in results]}
 
 
 def markdown(report: dict) -> str:
@@ -60,13 +62,15 @@ def markdown(report: dict) -> str:
     lines = ["# Evaluation throughput", "", f"Command: `{report['command']}`", "",
              f"Machine: {report['cpu']}, one torch thread. {a['task']}, `{a['preset']}` recipe, untrained networks, "
              f"{a['episodes']} held-out episodes of at most {a['limit']} steps, played by the actor's mode with "
-             "N envs batched. Same episodes: the per-episode returns and lengths equal those of N = 1.", "",
+             "N envs batched. Same episodes: the per-episode returns, lengths and action counts equal those of "
+             "N = 1.", "",
              "| agent | N envs | env steps | seconds | env steps/s | vs N = 1 | same episodes |",
              "|---|---:|---:|---:|---:|---:|---|"]
     for agent, rows in report["runs"].items():
         one = rows[0]
         for r in rows:
-            same = r["lengths"] == one["lengths"] and all(abs(x - y) < 1e-3 for x, y in zip(r["returns"], one["returns"]))
+            same = (r["lengths"] == one["lengths"] and r["actions"] == one["actions"]
+                    and all(abs(x - y) < 1e-3 for x, y in zip(r["returns"], one["returns"])))
             lines.append(f"| {agent} | {r['parallel']} | {r['env_steps']} | {r['seconds']:.1f} | "
                          f"{r['env_steps_per_s']:.1f} | {r['env_steps_per_s'] / one['env_steps_per_s']:.2f}x | "
                          f"{'yes' if same else 'no'} |")

@@ -140,7 +140,7 @@ class RandomAgent:
     def __init__(self, num_actions: int, seed: int):
         self.n, self.rng = num_actions, np.random.default_rng(seed)
 
-    def policy(self, obs, state=None, mode="mode", predict=False):
+    def policy(self, obs, state=None, mode="mode", predict=False, generator=None):
         return self.rng.integers(self.n, size=len(obs["is_first"])), state, {}
 
 

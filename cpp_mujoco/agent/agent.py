@@ -25,7 +25,7 @@ import contextlib
 import dataclasses
 import warnings
 from pathlib import Path
-from typing import Any, Literal, NamedTuple
+from typing import Any, Literal, NamedTuple, Sequence
 
 import gymnasium as gym
 import numpy as np
@@ -171,10 +171,15 @@ class Agent:
     # -- acting -------------------------------------------------------------------------------
     @torch.no_grad()
     def policy(self, obs: dict[str, Any], state: PolicyState | None = None,
-               mode: Literal["sample", "mode"] = "sample", predict: bool = False
+               mode: Literal["sample", "mode"] = "sample", predict: bool = False,
+               generator: Sequence[torch.Generator] | None = None
                ) -> tuple[np.ndarray, PolicyState, dict[str, Any]]:
         """One step for a batch of envs. Returns (action, new state, info): int64 indices (B,) for a
         Discrete act_space, float32 vectors (B, A) clipped to [-1, 1] for a Box.
+
+        Every draw (the prior's and posterior's z_t, the actor's sample) comes from torch's global
+        RNG, or with `generator` (B,) from row i's own torch.Generator (on the agent's device), so an
+        env's actions do not depend on which envs share its batch (evaluation).
 
         info["action_probs"] (B, n): the actor's probabilities (Discrete only). info["embed"]: encoder embedding (B, E) of the current obs. With predict=True also the
         prior's prediction of the current step made before seeing it: info["prior_recon"]
@@ -188,9 +193,10 @@ class Agent:
         if state is None:
             state = self.initial_state(batch, wm_cond)
         embed = self.wm.encode(data)
-        latent, prior = self.wm.rssm.obs_step(state.latent, state.action, embed, data["is_first"], wm_cond)
+        latent, prior = self.wm.rssm.obs_step(state.latent, state.action, embed, data["is_first"], wm_cond,
+                                              generator=generator)
         dist = self.behavior.actor_dist(self.behavior.inputs(latent.feat(), ac_cond))
-        action = dist.sample() if mode == "sample" else dist.mode()
+        action = dist.sample(generator) if mode == "sample" else dist.mode()
         info: dict[str, Any] = {"embed": embed.cpu().numpy()}
         if not self.actions.continuous:
             info["action_probs"] = dist.probs.cpu().numpy()

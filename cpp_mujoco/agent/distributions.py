@@ -16,6 +16,7 @@ the prediction is symexp(sum_i p_i b_i), so encode -> decode is exact inside the
 from __future__ import annotations
 
 import math
+from typing import Callable, Sequence
 
 import torch
 import torch.nn.functional as F
@@ -26,6 +27,15 @@ Tensor = torch.Tensor
 def full_precision(x: Tensor) -> Tensor:
     """Half-precision network outputs -> float32; float32 / float64 unchanged."""
     return x.float() if x.dtype in (torch.bfloat16, torch.float16) else x
+
+
+def per_row(generators: Sequence[torch.Generator], like: Tensor,
+            draw: Callable[[Tensor, torch.Generator], Tensor]) -> Tensor:
+    """`draw(like[i:i+1], generators[i])` for every leading row i, concatenated: each row's draws
+    come from its own stream, whatever the other rows are (evaluation's per-episode generators)."""
+    if len(generators) != like.shape[0]:
+        raise ValueError(f"one generator per row: got {len(generators)} for {like.shape[0]} rows")
+    return torch.cat([draw(like[i:i + 1], g) for i, g in enumerate(generators)])
 
 
 def symlog(x: Tensor) -> Tensor:
@@ -90,9 +100,14 @@ class OneHotCategorical:
         hard = F.one_hot(self.probs.argmax(-1), self.probs.shape[-1]).to(self.probs.dtype)
         return hard + self.probs - self.probs.detach()
 
-    def sample(self) -> Tensor:
-        flat = self.probs.reshape(-1, self.probs.shape[-1])
-        index = torch.multinomial(flat.detach(), 1).reshape(self.probs.shape[:-1])
+    def sample(self, generator: Sequence[torch.Generator] | None = None) -> Tensor:
+        """A one-hot draw from torch's global RNG, or from one `generator` per leading row."""
+        classes = self.probs.shape[-1]
+
+        def draw(probs: Tensor, g: torch.Generator | None) -> Tensor:
+            return torch.multinomial(probs.reshape(-1, classes).detach(), 1, generator=g).reshape(probs.shape[:-1])
+
+        index = draw(self.probs, None) if generator is None else per_row(generator, self.probs, draw)
         hard = F.one_hot(index, self.probs.shape[-1]).to(self.probs.dtype)
         return hard + self.probs - self.probs.detach()
 
@@ -124,8 +139,14 @@ class BoundedNormal:
     def mode(self) -> Tensor:
         return self.loc
 
-    def sample(self) -> Tensor:
-        return (self.loc + self.std * torch.randn_like(self.loc)).detach()
+    def sample(self, generator: Sequence[torch.Generator] | None = None) -> Tensor:
+        """A draw from torch's global RNG, or from one `generator` per leading row."""
+        if generator is None:
+            noise = torch.randn_like(self.loc)
+        else:
+            noise = per_row(generator, self.loc, lambda loc, g: torch.randn(loc.shape, generator=g, dtype=loc.dtype,
+                                                                             device=loc.device))
+        return (self.loc + self.std * noise).detach()
 
     def log_prob(self, x: Tensor) -> Tensor:
         z = (x - self.loc) / self.std

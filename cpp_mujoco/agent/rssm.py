@@ -9,11 +9,15 @@ latents z_t of `classes` each. Feature f_t = [h_t, flatten(z_t)].
 
 Both latent distributions use 1% unimix. On `is_first` the previous state and action are reset
 to the learned initial state and zero, so sequences may span episode boundaries.
+
+Draws come from torch's global RNG (training), or with `generator` from one torch.Generator per
+batch row (evaluation: each episode's own stream, so its latents do not depend on which other
+episodes share the batch; docs/design.md "Training and evaluation").
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import NamedTuple, Sequence
 
 import torch
 from torch import nn
@@ -96,19 +100,23 @@ class RSSM(nn.Module):
         dist = self._dist(self.prior_net(torch.cat([deter, self._cond(cond, batch)], -1)))
         return Latent(deter, dist.mode(), dist.logits)
 
-    def img_step(self, prev: Latent, action: Tensor, cond: Tensor | None = None, sample: bool = True) -> Latent:
-        """One prior step: (s_{t-1}, a_{t-1} one-hot) -> s_t without seeing o_t."""
+    def img_step(self, prev: Latent, action: Tensor, cond: Tensor | None = None, sample: bool = True,
+                 generator: Sequence[torch.Generator] | None = None) -> Latent:
+        """One prior step: (s_{t-1}, a_{t-1} one-hot) -> s_t without seeing o_t. `generator`: one per
+        batch row to draw z_t from (default: the global RNG)."""
         batch = action.shape[0]
         assert action.shape == (batch, self.action_dim), action.shape
         x = self.img_in(torch.cat([prev.stoch.flatten(-2), action], -1))
         deter = self.gru(x, prev.deter)
         dist = self._dist(self.prior_net(torch.cat([deter, self._cond(cond, batch)], -1)))
-        return Latent(deter, dist.sample() if sample else dist.mode(), dist.logits)
+        return Latent(deter, dist.sample(generator) if sample else dist.mode(), dist.logits)
 
     def obs_step(self, prev: Latent, prev_action: Tensor, embed: Tensor, is_first: Tensor,
-                 cond: Tensor | None = None) -> tuple[Latent, Latent]:
+                 cond: Tensor | None = None, generator: Sequence[torch.Generator] | None = None
+                 ) -> tuple[Latent, Latent]:
         """Prior and posterior of step t. Where is_first, (s_{t-1}, a_{t-1}) restart from the initial
-        state and a zero action. Returns (posterior, prior)."""
+        state and a zero action. Returns (posterior, prior). `generator`: one per batch row, for
+        both draws (default: the global RNG)."""
         batch = embed.shape[0]
         first = is_first.bool().reshape(batch)
 
@@ -116,9 +124,9 @@ class RSSM(nn.Module):
             return torch.where(first.reshape(batch, *[1] * (x.dim() - 1)), initial, x)
 
         prev = Latent(*(reset(x, i) for x, i in zip(prev, self.initial(batch, cond))))
-        prior = self.img_step(prev, reset(prev_action, torch.zeros_like(prev_action)), cond)
+        prior = self.img_step(prev, reset(prev_action, torch.zeros_like(prev_action)), cond, generator=generator)
         dist = self._dist(self.post_net(torch.cat([prior.deter, embed], -1)))
-        return Latent(prior.deter, dist.sample(), dist.logits), prior
+        return Latent(prior.deter, dist.sample(generator), dist.logits), prior
 
     def observe(self, embed: Tensor, action: Tensor, is_first: Tensor, cond: Tensor | None = None,
                 state: Latent | None = None) -> tuple[Latent, Latent]:

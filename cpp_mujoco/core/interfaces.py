@@ -45,9 +45,10 @@ class AgentLike(Protocol):
     obs_space: gym.spaces.Dict
     act_space: gym.Space
 
-    def policy(self, obs: dict[str, Any], state: Any = None, mode: str = "sample", predict: bool = False
-               ) -> tuple[np.ndarray, Any, dict[str, Any]]:
-        """One action per env of a (B, ...) observation batch, the next state, and info."""
+    def policy(self, obs: dict[str, Any], state: Any = None, mode: str = "sample", predict: bool = False,
+               generator: Any = None) -> tuple[np.ndarray, Any, dict[str, Any]]:
+        """One action per env of a (B, ...) observation batch, the next state, and info. `generator`:
+        None (torch's global RNG) or one torch.Generator per env for every draw (evaluation)."""
 
     def train(self, batch: dict[str, Any]) -> dict[str, float]:
         """One update from a (B, T, ...) replay batch; returns scalar metrics."""

@@ -60,8 +60,6 @@ def evaluate_run(run: str | Path, episodes: int = 100, parallel: int = 8, checkp
     limit of its spec; the report goes to eval-task[-sample].json. `split="validation"` plays the
     validation seeds (cpp_mujoco.training.envs.VALIDATION_SEED_BASE + k), to choose a checkpoint
     without playing the test seeds; its report gets a "-validation" suffix."""
-    import torch
-
     from cpp_mujoco.training.envs import eval_seeds, make_task_env, max_steps
 
     run = Path(run)
@@ -76,7 +74,6 @@ def evaluate_run(run: str | Path, episodes: int = 100, parallel: int = 8, checkp
         if cfg.env.task.startswith("dmc/"):
             raise ValueError(f"task_defaults plays a cpp_mujoco task's own spawn rule; {cfg.env.task} has none")
         cfg.env.spawn_distance, cfg.env.max_episode_steps = None, None
-    torch.manual_seed(0)
     t0 = time.time()
     results = run_episodes(built.agent, lambda: make_task_env(cfg), seeds, parallel, mode, built.observers,
                            progress=progress)

@@ -1,7 +1,13 @@
 """Playing a policy for whole episodes: a batch of envs through one policy call per step, one
 held-out seed per episode, with the run's observers' evaluators (`Observer.evaluator`); the
 summary and the eval report. Used by the training loop's periodic evaluation and by
-`cpp_mujoco.evaluation` (`cpp-mujoco eval`)."""
+`cpp_mujoco.evaluation` (`cpp-mujoco eval`).
+
+An episode's actions depend only on the agent and its seed, not on how many envs are batched or
+which episodes share the batch (docs/design.md "Training and evaluation"): every draw of the
+policy comes from a torch.Generator of the episode's own, seeded with its seed, and the
+evaluators run per episode, each starting from the run's state (`PerEpisode`).
+"""
 
 from __future__ import annotations
 
@@ -12,23 +18,72 @@ from typing import Any, Callable
 
 import gymnasium as gym
 import numpy as np
+import torch
 
 from cpp_mujoco.core.actions import ActionSpec
+from cpp_mujoco.core.interfaces import Observer
 
 
 def evaluation_step(agent, evaluators: list, step: dict[str, np.ndarray], obs_keys: list[str], state,
-                    mode: str = "mode", predict: bool = False) -> tuple[np.ndarray, Any, dict[str, Any]]:
+                    mode: str = "mode", predict: bool = False, generator: list[torch.Generator] | None = None
+                    ) -> tuple[np.ndarray, Any, dict[str, Any]]:
     """One policy step of evaluation envs (`Observer.evaluator`'s protocol): the evaluators add
     their fields to `step` (obs keys, is_first, action, reward), the agent acts on the env obs keys
-    plus their policy keys, then the evaluators see its info. Returns (action, state, agent_info)."""
+    plus their policy keys (its draws from `generator`, one per env, if given), then the evaluators
+    see its info. Returns (action, state, agent_info)."""
     for e in evaluators:
         step.update(e.on_step(step, {}))
     keys = list(obs_keys) + ["is_first"] + [k for e in evaluators for k in e.policy_keys]
     predict = predict or any(e.needs_prediction for e in evaluators)
-    action, state, agent_info = agent.policy({k: step[k] for k in keys}, state, mode=mode, predict=predict)
+    action, state, agent_info = agent.policy({k: step[k] for k in keys}, state, mode=mode, predict=predict,
+                                             generator=generator)
     for e in evaluators:
         e.on_policy(step, agent_info)
     return action, state, agent_info
+
+
+def _row(value: Any, i: int) -> Any:
+    """Row i (kept as a batch of one) of a batched array, or of every array in a (nested) dict."""
+    if isinstance(value, dict):
+        return {k: _row(v, i) for k, v in value.items()}
+    return value[i:i + 1] if isinstance(value, np.ndarray) else value
+
+
+class PerEpisode(Observer):
+    """The evaluators of a batch of eval slots, one set per slot and episode: `restart(i)` gives
+    slot i fresh ones (`Observer.evaluator(1)` of each run observer) when it starts an episode, so
+    each episode's observer state (CPP's feature statistics and memories, phase, regulator) starts
+    from the run's and is never shared with the episodes batched beside it or played before it.
+    Acts as one evaluator of the whole batch: fields are computed row by row and stacked."""
+
+    def __init__(self, observers: list[Observer], num_envs: int):
+        self.observers = observers
+        self.slots = [self._fresh() for _ in range(num_envs)]
+        self.policy_keys = tuple(k for e in self.slots[0] for k in e.policy_keys)
+        self.needs_prediction = any(e.needs_prediction for e in self.slots[0])
+        self._rows: list[dict[str, np.ndarray]] = []
+
+    def _fresh(self) -> list[Observer]:
+        return [o.evaluator(1) for o in self.observers]
+
+    def restart(self, i: int) -> None:
+        self.slots[i] = self._fresh()
+
+    def on_step(self, step: dict[str, np.ndarray], info: dict[str, Any]) -> dict[str, np.ndarray]:
+        self._rows, keys = [], []
+        for i, evaluators in enumerate(self.slots):
+            row = _row(step, i)
+            for e in evaluators:
+                produced = e.on_step(row, info)
+                row.update(produced)
+                keys += [k for k in produced if k not in keys]
+            self._rows.append(row)
+        return {k: np.concatenate([row[k] for row in self._rows]) for k in keys}
+
+    def on_policy(self, step: dict[str, np.ndarray], agent_info: dict[str, Any]) -> None:
+        for i, (evaluators, row) in enumerate(zip(self.slots, self._rows)):
+            for e in evaluators:
+                e.on_policy(row, _row(agent_info, i))
 
 
 def run_episodes(agent, env_fn: Callable[[], gym.Env], seeds: list[int], parallel: int = 8,
@@ -42,8 +97,10 @@ def run_episodes(agent, env_fn: Callable[[], gym.Env], seeds: list[int], paralle
     (``phase_gt == "complete"``); they tell a failure that never came near a target from one that
     reached it and did not act on it).
     Pass `envs` to reuse already-built envs (their count sets the parallelism). `observers` are
-    the run's; the episodes use their evaluators (`Observer.evaluator`), which leave them untouched.
-    Evaluators see `step["active"]` (B,): False for a slot whose seeds ran out (it repeats a
+    the run's; each episode uses evaluators of its own (`PerEpisode`), which leave them untouched.
+    Every draw of an episode's policy comes from a torch.Generator seeded with its seed, so its
+    actions do not depend on `parallel` or on the other episodes.
+    Evaluators see `step["active"]` (1,): False for a slot whose seeds ran out (it repeats a
     placeholder observation until the last episode ends). `progress`: a progress bar on stderr
     (episodes done, their success rate, env steps/s)."""
     from cpp_mujoco.training.envs import max_steps
@@ -66,7 +123,9 @@ def run_episodes(agent, env_fn: Callable[[], gym.Env], seeds: list[int], paralle
     # Actions taken in the episode, counted per Discrete action (a forager's outcome diagnostics).
     taken = np.zeros((n, 0 if actions.continuous else actions.size), np.int64)
     in_reach = np.zeros_like(taken)                                  # ... of them with a target in reach
-    evaluators = [o.evaluator(n) for o in observers or []]
+    evaluators = PerEpisode(observers or [], n)
+    # The agent's device: its generators must live where its tensors do (CPU for agents without one).
+    generators = [torch.Generator(getattr(agent, "device", "cpu")) for _ in range(n)]
     bar = None
     if progress:
         from tqdm import tqdm
@@ -77,6 +136,8 @@ def run_episodes(agent, env_fn: Callable[[], gym.Env], seeds: list[int], paralle
     def start(i: int) -> None:
         if queue:
             slot_seed[i] = queue.pop(0)
+            generators[i].manual_seed(slot_seed[i])
+            evaluators.restart(i)
             obs_list[i], info = envs[i].reset(seed=slot_seed[i])
             start_distance[i] = closest[i] = info.get("target_distance", np.nan)
             taken[i], in_reach[i] = 0, 0
@@ -95,7 +156,8 @@ def run_episodes(agent, env_fn: Callable[[], gym.Env], seeds: list[int], paralle
         step = dict(batch)
         step.update(is_first=is_first.copy(), action=last_action.copy(), reward=last_reward.copy(),
                     is_terminal=np.zeros(n, bool), active=np.array([s is not None for s in slot_seed]))
-        action, state, _ = evaluation_step(agent, evaluators, step, list(template), state, mode)
+        action, state, _ = evaluation_step(agent, [evaluators], step, list(template), state, mode,
+                                           generator=generators)
         is_first[:] = False
         for i in range(n):
             if slot_seed[i] is None:
@@ -151,8 +213,6 @@ def write_report(out: Path, cfg, checkpoint, env_steps: int, episodes: int, mode
     """The eval JSON of a run (atomically written). It records torch's thread count, which sets the
     order of float reductions and so can change which action is the mode: a rerun reproduces a
     report's episodes under the same count."""
-    import torch
-
     from cpp_mujoco.training.envs import eval_seeds
 
     report = {"run": str(cfg.run.logdir), "task": cfg.env.task, "agent": cfg.run.agent, "seed": cfg.run.seed,

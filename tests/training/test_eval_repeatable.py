@@ -1,0 +1,64 @@
+"""Evaluation repeats whatever the batching: the same agent and seeds give the same episodes
+(actions, returns, successes) at parallel 1, 2 and 4, for plain DreamerV3 and for CPP, whose
+cognition runs per episode in evaluation (training.episodes.PerEpisode)."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+from cpp_mujoco.training import agents as agent_registry
+from cpp_mujoco.training.config import resolve
+from cpp_mujoco.training.envs import eval_seeds, make_task_env, space_of
+from cpp_mujoco.training.episodes import run_episodes
+
+STEPS = 12          # env.max_episode_steps: short episodes keep the test at a few seconds
+SEEDS = eval_seeds(4)
+
+
+class RecordActions(gym.Wrapper):
+    """Logs the actions of each episode under its reset seed (shared `log` across the envs)."""
+
+    def __init__(self, env: gym.Env, log: dict[int, list[int]]):
+        super().__init__(env)
+        self.log, self.seed = log, None
+
+    def reset(self, *, seed=None, options=None):
+        self.seed = seed
+        self.log[seed] = []
+        return self.env.reset(seed=seed, options=options)
+
+    def step(self, action):
+        self.log[self.seed].append(int(action))
+        return self.env.step(action)
+
+
+def play(agent_name: str, parallel: int, mode: str = "mode") -> tuple[dict[int, list[int]], list[tuple]]:
+    """A freshly built debug agent (fixed init seed, untrained) plays SEEDS with `parallel` envs."""
+    cfg = resolve({"run.agent": agent_name, "agent.preset": "debug", "env.max_episode_steps": STEPS,
+                   "run.logdir": "unused"}, ["debug"])
+    obs_space, act_space = space_of(cfg)
+    built = agent_registry.build(cfg, obs_space, act_space)
+    log: dict[int, list[int]] = {}
+    torch.manual_seed(parallel)   # the global RNG differs per call: evaluation must not read it
+    results = run_episodes(built.agent, lambda: RecordActions(make_task_env(cfg), log), SEEDS, parallel, mode,
+                           built.observers)
+    return log, [(r["seed"], r["return"], r["success"], r["steps"]) for r in results]
+
+
+@pytest.mark.parametrize("agent_name, mode", [("dreamerv3", "mode"), ("cpp", "mode"), ("dreamerv3", "sample")])
+def test_episodes_do_not_depend_on_the_batch(agent_name, mode, monkeypatch):
+    monkeypatch.setenv("MUJOCO_GL", "egl")
+    torch.set_num_threads(1)
+    actions, outcomes = play(agent_name, 1, mode)
+    assert sorted(actions) == SEEDS and all(len(a) == STEPS for a in actions.values())
+    # The untrained actor does not repeat one action everywhere: equal sequences are a real check.
+    assert len({tuple(a) for a in actions.values()}) == len(SEEDS)
+    for parallel in (2, 4):
+        batched_actions, batched_outcomes = play(agent_name, parallel, mode)
+        for seed in SEEDS:
+            np.testing.assert_array_equal(batched_actions[seed], actions[seed],
+                                          err_msg=f"{agent_name} seed {seed} at parallel {parallel}")
+        assert batched_outcomes == outcomes
