@@ -13,7 +13,8 @@ Schedule, all in env steps (summed over envs):
   - every `log_every` metrics are written, every `eval_every` an evaluation on held-out seeds runs,
     every `video_every` an open-loop prediction PNG is saved, every `checkpoint_every` a checkpoint.
 At the end: a final checkpoint and an evaluation written to <logdir>/eval.json. Ctrl-C (SIGINT)
-finishes the current step, writes a checkpoint and stops (`Interrupt`); a second one stops at once.
+or SIGTERM (`timeout`, Slurm preemption, `docker stop`) finishes the current step, writes a
+checkpoint and stops (`Interrupt`; the CLI exits 130 for both); a second signal stops at once.
 
 Resume: if <logdir> holds a checkpoint, the run continues from it (refusing an incompatible
 config, naming the differing fields). Env episodes in progress at the checkpoint are not
@@ -77,28 +78,35 @@ def replay_spec(obs_space: gym.spaces.Dict, actions: ActionSpec, observers: list
 
 
 class Interrupt:
-    """SIGINT during training, deferred to a step boundary: the loop finishes the step it is in,
-    writes a checkpoint and stops, so an interrupt never loses more than one step (a second SIGINT
-    stops at once). Installed only in the main thread, the one signal handlers run in."""
+    """SIGINT (Ctrl-C) or SIGTERM (`timeout`, Slurm preemption, `docker stop`) during training,
+    deferred to a step boundary: the loop finishes the step it is in, writes a checkpoint and stops,
+    so a stop never loses more than one step (a second signal stops at once). `requested` is the
+    first signal's name. The handlers are installed only in the main thread, the one signal
+    handlers run in, and only inside the `with` block: the previous ones are restored on exit."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
     def __init__(self):
-        self.requested = False
-        self._previous = None
+        self.requested: str | None = None
+        self._previous: dict[int, Any] = {}
 
     def __enter__(self) -> "Interrupt":
+        self.requested = None
         if threading.current_thread() is threading.main_thread():
-            self._previous = signal.signal(signal.SIGINT, self._handle)
+            self._previous = {s: signal.signal(s, self._handle) for s in self.SIGNALS}
         return self
 
     def _handle(self, signum, frame) -> None:
         if self.requested:
             raise KeyboardInterrupt
-        self.requested = True
+        self.requested = signal.Signals(signum).name
 
     def __exit__(self, *exc) -> None:
-        if self._previous is not None:
-            signal.signal(signal.SIGINT, self._previous)
-            self._previous = None
+        for s, previous in self._previous.items():
+            # None: a handler installed outside Python, which cannot be reinstalled; the default
+            # action at least still stops the process.
+            signal.signal(s, signal.SIG_DFL if previous is None else previous)
+        self._previous = {}
 
 
 class Trainer:
@@ -359,7 +367,7 @@ class Trainer:
             if self.interrupt.requested:
                 if last_ckpt_step != now:
                     self.save_checkpoint()
-                self.logger.message(f"interrupted: checkpoint written at env step {now}")
+                self.logger.message(f"interrupted: checkpoint written at env step {now} ({self.interrupt.requested})")
                 raise KeyboardInterrupt
         # End of run: final checkpoint and evaluation (eval.json).
         if last_ckpt_step != c["env_steps"]:
