@@ -24,7 +24,9 @@ info["prior_recon"], info["prior_reward"]), which exist only after the policy ca
     it known at t). At an episode's first step the policy gets the reset phase and c = 0.
   * The jump decision for step t (zoom and jump label, replacing LS-Imagine's lifetime
     mean + std rule through `JumpLabeler.decision`) is Eq. 12 on M_t with the latest θ (θ_{t-1};
-    at an episode's first step θ_base of the reset phase), the θ stored with step t.
+    at an episode's first step θ_base of the reset phase), the θ stored with step t. The zoom
+    becomes a label when its gain beats `regulator.jump_gate_spread`'s spread (default: 2 std of
+    the one-step score change; docs/decisions.md "CPP's jump labels on every task").
     M_t is predicted once: the pipeline's predictor is wrapped so the U-Net runs once per step.
   * Prefill steps (no policy info) do not enter the cognition stack.
 
@@ -137,6 +139,8 @@ class CognitionObserver(Observer):
         self.context_dim = context_dim(action_dim)
         self.proxy = _OnceMaps(self.aff.pipe.predictor)
         self.aff.pipe.predictor = self.proxy
+        for lab in self.aff.pipe.labelers:   # the gate CPP's Eq. 12 decisions pass (RegulatorConfig)
+            lab.gate_spread = self.cfg.regulator.jump_gate_spread
         f32 = np.float32
         self.fields = {**self.aff.fields, "wm_cond": ((PHASE_DIM,), f32),
                        "ac_cond": ((PHASE_DIM + self.context_dim,), f32),

@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
-from typing import Optional
+from typing import Literal, Optional
 
 import numpy as np
 
@@ -76,6 +76,12 @@ class RegulatorConfig:
     """False for cpp_no_umpr: theta_t = theta_base(phi_t)."""
     center_tolerance: float = 0.25
     """Eq. 12 'peak near the centre': |peak - centre| <= tolerance * size, on each axis."""
+    jump_gate_spread: Literal["step", "score"] = "step"
+    """The spread in which the zoomed-score gate s'_t >= s_t + zoomed_std * spread measures a zoom
+    that Eq. 12 decided (`ls_imagine.jump_labels.JumpLabeler.gate_spread`): "step", the std of
+    one-step score changes, the scale at which a jump would arrive at once (Δ = 1); "score",
+    LS-Imagine's std of the score itself, which rejects every zoom on HarvestSand
+    (docs/decisions.md "CPP's jump labels on every task")."""
     window_mode: str = "fixed"
     """'fixed' (divide by N_r, literal Eq. 23) or 'available' (divide by the steps seen this episode)."""
 

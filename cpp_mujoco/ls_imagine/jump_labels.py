@@ -23,12 +23,16 @@ Definitions (index i counts this env's pushes, across episodes, from 0):
 - Zoom decision: ``p_i > mean(p) + std(p)`` over this env's *earlier* pushes (lifetime running
   stats, population std; never before the first push). ``p_i`` is then added to the stats.
   CPP replaces this rule by its own decision (:attr:`JumpLabeler.decision`, Eq. 12's j_t).
-- ``is_zoomed_i``: ``s'_i >= s_i + zoomed_std * std(s)`` (LS-Imagine's gate, ``zoomed_std = 2``;
-  ``None``: no gate, every zoom),
-  std over the earlier pushes' scores (then ``s_i`` is added). ``jump_i = is_zoomed_i and centred``
+- ``is_zoomed_i``: ``s'_i >= s_i + zoomed_std * spread`` (LS-Imagine's gate, ``zoomed_std = 2``;
+  ``None``: no gate, every zoom). ``spread`` (``gate_spread``) is ``"score"``, std(s) over the
+  earlier pushes' scores (LS-Imagine's), or ``"step"``, the std of the earlier one-step score
+  changes ``s_k - s_{k-1}`` within an episode (CPP's, docs/decisions.md "CPP's jump labels on
+  every task"); then ``s_i`` is added. ``jump_i = is_zoomed_i and centred``
   (the peak near the centre); with a CPP decision, ``jump_i = decision and is_zoomed_i`` (Eq. 12
   already asks for a centred peak). The gate keeps a zoom that shows barely more of the target
-  than the frame itself from becoming a jump that "arrives" on the next step (Δ = 1).
+  than the frame itself from becoming a jump that "arrives" on the next step (Δ = 1), which
+  happens when the next step's score change beats the zoom's gain s'_i - s_i: ``"step"``
+  measures the gain on that scale.
 - ``Delta_i`` for a zoomed step (``is_zoomed_i``, centred or not: LS-Imagine trains the jump
   transition and its Delta and G heads on every zoomed step, and the jump head on ``jump_i``):
   the smallest ``k >= 1`` with ``s_{i+k} > s'_i`` (strictly); when
@@ -82,6 +86,9 @@ class PushResult:
     resolved: list[Resolved] = field(default_factory=list)
 
 
+GATE_SPREADS = ("score", "step")
+
+
 class RunningStats:
     """Running mean and population std (Welford), lifetime."""
 
@@ -108,16 +115,22 @@ class RunningStats:
 
 
 class JumpLabeler:
-    """Per-env jump labels (module docstring). ``gamma`` 0.997 as the agent's discount."""
+    """Per-env jump labels (module docstring). ``gamma`` 0.997 as the agent's discount;
+    ``gate_spread`` the spread the zoomed-score gate measures the zoom gain in (``"score"``,
+    LS-Imagine's std(s), or ``"step"``, the std of one-step score changes; a CPP observer sets it)."""
 
-    def __init__(self, gamma: float = 0.997, max_steps: int = 64, zoomed_std: float | None = 2.0):
+    def __init__(self, gamma: float = 0.997, max_steps: int = 64, zoomed_std: float | None = 2.0,
+                 gate_spread: str = "score"):
         if max_steps < 1:
             raise ValueError("max_steps must be >= 1")
         self.gamma = gamma
         self.max_steps = max_steps
         self.zoomed_std = zoomed_std
+        self.gate_spread = gate_spread
         self.p_stats = RunningStats()
         self.s_stats = RunningStats()
+        self.ds_stats = RunningStats()                 # one-step score changes within an episode
+        self._last_score: float | None = None          # the previous push's score in this episode
         self.index = 0
         self.past_end = False
         self._pending: list[tuple[int, float]] = []   # (index, zoomed score) in index order
@@ -126,6 +139,16 @@ class JumpLabeler:
         # centred), replacing the mean + std zoom rule and the centre test; the zoomed-score gate
         # still applies. Consumed by `push`; None (the default, LS-Imagine) keeps the rules above.
         self.decision: bool | None = None
+
+    @property
+    def gate_spread(self) -> str:
+        return self._gate_spread
+
+    @gate_spread.setter
+    def gate_spread(self, spread: str) -> None:
+        if spread not in GATE_SPREADS:
+            raise ValueError(f"unknown gate spread {spread!r}; valid: {', '.join(GATE_SPREADS)}")
+        self._gate_spread = spread
 
     # ---- queries --------------------------------------------------------------------------------
     def wants_zoom(self, concentration: float) -> bool:
@@ -153,8 +176,8 @@ class JumpLabeler:
             raise ValueError("wants_zoom() is true for this step: pass zoom_score (s' of the zoomed map)")
         self._u[i] = float(reward) + float(intrinsic)
         resolved = self._resolve(i, float(score))
-        is_zoomed = bool(zoom and (self.zoomed_std is None or
-                                   zoom_score >= score + self.zoomed_std * self.s_stats.std))
+        spread = self.s_stats.std if self.gate_spread == "score" else self.ds_stats.std
+        is_zoomed = bool(zoom and (self.zoomed_std is None or zoom_score >= score + self.zoomed_std * spread))
         jump = bool(is_zoomed and (centred if self.decision is None else True))
         self.decision = None
         if is_zoomed:   # LS-Imagine resolves Δ and G for every zoomed step, centred or not
@@ -162,6 +185,9 @@ class JumpLabeler:
         if not self.past_end:
             self.p_stats.add(float(concentration))
             self.s_stats.add(float(score))
+            if self._last_score is not None:
+                self.ds_stats.add(float(score) - self._last_score)
+            self._last_score = float(score)
         self._trim()
         self.index += 1
         return PushResult(i, zoom, is_zoomed, jump, self.past_end, resolved)
@@ -199,12 +225,17 @@ class JumpLabeler:
         self._pending = []
         self._u.clear()
         self.past_end = False
+        self._last_score = None
         return left
 
     def state_dict(self) -> dict:
-        return {"p": self.p_stats.state_dict(), "s": self.s_stats.state_dict(), "index": self.index}
+        return {"p": self.p_stats.state_dict(), "s": self.s_stats.state_dict(), "ds": self.ds_stats.state_dict(),
+                "last_score": self._last_score, "index": self.index}
 
     def load_state_dict(self, d: dict) -> None:
         self.p_stats.load_state_dict(d["p"])
         self.s_stats.load_state_dict(d["s"])
+        # checkpoints from before the "step" spread existed: its statistics start empty
+        self.ds_stats.load_state_dict(d.get("ds", RunningStats().state_dict()))
+        self._last_score = None if d.get("last_score") is None else float(d["last_score"])
         self.index = int(d["index"])

@@ -31,6 +31,40 @@ def test_zoomed_gate_is_inclusive():
     assert res.zoom and not res.is_zoomed and not res.jump
 
 
+def test_step_gate_measures_the_gain_in_one_step_score_changes():
+    lab = JumpLabeler(gate_spread="step")
+    for s in (0.0, 0.1, 0.3):                     # changes 0.1, 0.2: population std 0.05
+        lab.push(score=s, concentration=0.0)
+    lab.decision = True
+    res = lab.push(score=0.3, concentration=0.0, zoom_score=0.4)       # 0.4 >= 0.3 + 2 * 0.05
+    assert res.is_zoomed and res.jump
+    # changes 0.1, 0.2, 0.0: std sqrt(2/300); LS-Imagine's std(s) of (0, .1, .3, .3) would be 0.13
+    std = np.sqrt(((0.1 - 0.1) ** 2 + (0.2 - 0.1) ** 2 + (0.0 - 0.1) ** 2) / 3)
+    lab.decision = True
+    res = lab.push(score=0.3, concentration=0.0, zoom_score=0.3 + 2 * std - 1e-6)
+    assert res.zoom and not res.is_zoomed
+    # an episode boundary is not a score change: the next episode's first push adds none
+    lab.flush_episode_end()
+    n = lab.ds_stats.n
+    lab.push(score=0.9, concentration=0.0)
+    assert lab.ds_stats.n == n
+    lab.push(score=0.8, concentration=0.0)
+    assert lab.ds_stats.n == n + 1
+    state = lab.state_dict()
+    again = JumpLabeler(gate_spread="step")
+    again.load_state_dict(state)
+    assert again.state_dict() == state
+    with pytest.raises(ValueError, match="valid: score, step"):
+        JumpLabeler(gate_spread="range")
+
+
+def test_the_observer_gives_its_labelers_cpps_gate():
+    assert _observer([np.zeros((SIZE, SIZE))]).aff.pipe.labelers[0].gate_spread == "step"
+    cfg = CognitionConfig.for_agent("cpp")
+    cfg.regulator.jump_gate_spread = "score"
+    assert _observer([np.zeros((SIZE, SIZE))], cfg).aff.pipe.labelers[0].gate_spread == "score"
+
+
 def test_decision_makes_no_zoom_past_the_end():
     lab = JumpLabeler()
     lab.push(score=0.1, concentration=0.1)
