@@ -76,7 +76,6 @@ class CaveScene(Scene):
         layer = np.array(maze.entity_layer)
         self.grid = layer != "*"
         spawns = np.argwhere(layer == "P")
-        si, sj = spawns[rng.integers(len(spawns))]
         # Wall cells that border open floor are the only ones anyone can see or touch.
         open_pad = np.pad(self.grid, 1)
         near4 = np.zeros_like(self.grid)
@@ -89,10 +88,21 @@ class CaveScene(Scene):
                     near4 |= shifted
         wall = ~self.grid
         faces = np.argwhere(wall & near4)  # cells with a face one can stand in front of
+        # The spawn rule between cell centres: no ore nearer than min, one within max. Spawn cells
+        # with no face in range are skipped (the tasks' own wide rules skip none).
+        rule = self.spec.spawn
+        face_xy = self.cell_center(faces[:, 0], faces[:, 1])
+        dist = np.linalg.norm(face_xy[None] - self.cell_center(spawns[:, :1], spawns[:, 1:]), axis=-1)  # (spawn, face)
+        in_range = (dist >= rule.min_target_distance) & (dist <= rule.max_target_distance)
+        fits = np.flatnonzero(in_range.any(axis=1)) if in_range.any() else np.arange(len(spawns))
+        k = fits[rng.integers(len(fits))]
+        si, sj = spawns[k]
         spawn_xy = self.cell_center(si, sj)
-        far = np.linalg.norm(self.cell_center(faces[:, 0], faces[:, 1]) - spawn_xy, axis=1) >= self.spec.spawn.min_target_distance
+        far = dist[k] >= rule.min_target_distance
         order = rng.permutation(len(faces))
-        far_first = order[np.argsort(~far[order], kind="stable")]
+        rank = np.where(far[order], 1, 2)
+        rank[np.flatnonzero(in_range[k][order])[:1]] = 0  # the first ore on an in-range face
+        far_first = order[np.argsort(rank, kind="stable")]
         n_iron = min(rng.integers(p.iron_ore[0], p.iron_ore[1] + 1), int(far.sum()))
         iron_cells = faces[far_first[:n_iron]]
         rest = faces[far_first[n_iron:]]

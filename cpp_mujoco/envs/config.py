@@ -1,8 +1,8 @@
-"""The `env` section of a run's config: which task, which variant of it, how many envs.
+"""The `env` section of a run's config: which task, which level or variant of it, how many envs.
 
 `EnvConfig.resolved()` validates it: the task id becomes its canonical form (an unknown id lists
-the valid ones), a variant field a task kind does not have is refused, and the fields left to
-derive are filled.
+the valid ones), an unknown level lists the task's levels, a variant field a task kind does not
+have is refused, and the fields left to derive are filled.
 """
 
 from __future__ import annotations
@@ -21,8 +21,11 @@ class EnvConfig:
     task: str = "HarvestLog-v0"           # a cpp_mujoco task (short or full id) or dmc/<domain>-<task>
     num_envs: int = 1                     # envs stepped together (a gymnasium vector env)
     vector: Literal["sync", "async"] = "sync"
-    max_episode_steps: int | None = None  # override the task's time limit (a curriculum stage, tests)
-    # cpp_mujoco tasks: [min, max] m from the nearest target at spawn, replacing the task's rule, or
+    # cpp_mujoco tasks: the task's level, easy | medium | hard (docs/decisions.md "Levels: easy, medium,
+    # hard"), which sets the spawn rule and time limit; None: the task itself (hard, which resolves to None)
+    level: str | None = None
+    max_episode_steps: int | None = None  # override the level's time limit (a curriculum stage, tests)
+    # cpp_mujoco tasks: [min, max] m from the nearest target at spawn, replacing the level's rule, or
     # a list of such ranges, one drawn per episode (docs/decisions.md "`spawn_distance` mixtures");
     # None: the task's own rule
     spawn_distance: list | None = None
@@ -49,6 +52,8 @@ class EnvConfig:
         if cfg.is_dmc:
             if cfg.spawn_distance is not None:
                 raise ValueError(f"env.spawn_distance changes where a forager spawns; dmc tasks have none ({cfg.task})")
+            if cfg.level is not None:
+                raise ValueError(f"env.level picks one of a cpp_mujoco task's levels; dmc tasks have none ({cfg.task})")
             if cfg.action_repeat is None:
                 cfg.action_repeat = DEFAULT_ACTION_REPEAT
         else:
@@ -56,10 +61,24 @@ class EnvConfig:
                 raise ValueError(f"env.action_repeat is a dm_control setting; {cfg.task} steps at its own 20 Hz")
             if cfg.dmc_bins is not None:
                 raise ValueError(f"env.dmc_bins is a dm_control setting; {cfg.task} has Discrete actions of its own")
+            if cfg.level is not None:
+                cfg.level = _checked_level(cfg.task, cfg.level)
         if cfg.spawn_distance is not None:
             ranges = [[r.min_target_distance, r.max_target_distance] for r in spawn_rules(cfg.spawn_distance)]
             cfg.spawn_distance = ranges[0] if len(ranges) == 1 else ranges
         return cfg
+
+
+def _checked_level(task: str, level: str) -> str | None:
+    """`level` if `task` has it, None for the task itself (`hard`: one spelling of the default)."""
+    from cpp_mujoco.envs.registration import get_spec
+    from cpp_mujoco.envs.spec import DEFAULT_LEVEL
+
+    try:
+        get_spec(task).at_level(level)
+    except ValueError as e:
+        raise ValueError(f"env.level: {e}") from None
+    return None if level == DEFAULT_LEVEL else level
 
 
 def canonical_task(task: str) -> str:

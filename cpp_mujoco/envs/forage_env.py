@@ -17,7 +17,7 @@ from cpp_mujoco.envs.forager import ACTIONS
 from cpp_mujoco.envs.labels import LABEL_STYLES, LabelStyle, affordance_label
 from cpp_mujoco.envs.render import RenderContext, Renderer
 from cpp_mujoco.envs.scene import REACH, SUBSTEPS, Scene
-from cpp_mujoco.envs.spec import BLOCKS, ITEMS, SpawnRule, TaskSpec, spawn_rules
+from cpp_mujoco.envs.spec import BLOCKS, DEFAULT_LEVEL, ITEMS, SpawnRule, TaskSpec, spawn_rules
 from cpp_mujoco.envs.surface import SurfaceScene
 
 FOVY = 70.0
@@ -58,18 +58,28 @@ class ForageEnv(gym.Env):
     (m from the eye to the nearest target), ``phase_gt`` (explore / approach / complete, for
     analysis only) and ``hit`` (block under the crosshair within reach, or "none").
 
-    ``spawn_distance=(min, max)`` replaces the task's spawn rule (metres from the forager to the
-    nearest target at spawn): an easier or harder variant of the same task, for diagnostics
-    (docs/decisions.md "`spawn_distance`"). A sequence of ranges, e.g. ``((2, 4.4), (2, 20))``, is a
-    mixture: each reset draws one of them uniformly from the env's generator. Left out, the task is
-    the benchmark's.
+    ``level`` picks one of the task's named levels (:data:`~cpp_mujoco.envs.spec.LEVELS`, as
+    Procgen's ``distribution_mode``): ``easy`` (the nearest target 2-4.4 m away at spawn, short
+    episodes), ``medium`` (4.4-10 m, longer ones) or ``hard``, the task itself and the default. A
+    level sets the spawn rule and the episode limit; the numbers are in the task's YAML file, the
+    level's name is ``env.unwrapped.level`` and its limit ``env.unwrapped.max_episode_steps``
+    (docs/decisions.md "Levels: easy, medium, hard"). ``gymnasium.make(id, level=...)`` applies that
+    limit; an explicit ``max_episode_steps=`` replaces it.
+
+    ``spawn_distance=(min, max)`` replaces the spawn rule (metres from the forager to the nearest
+    target at spawn; the level's, when one is given): an easier or harder variant of the same task,
+    for diagnostics (docs/decisions.md "`spawn_distance`"). A sequence of ranges, e.g.
+    ``((2, 4.4), (2, 20))``, is a mixture: each reset draws one of them uniformly from the env's
+    generator.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
 
     def __init__(self, spec: TaskSpec, width: int = 64, height: int = 64, render_mode: str | None = None,
                  render_size: int = 256,
-                 spawn_distance: tuple[float, float] | tuple[tuple[float, float], ...] | None = None):
+                 spawn_distance: tuple[float, float] | tuple[tuple[float, float], ...] | None = None,
+                 level: str = DEFAULT_LEVEL):
+        spec = spec.at_level(level)
         self._spawn_rules: tuple[SpawnRule, ...] = (spec.spawn,) if spawn_distance is None else spawn_rules(spawn_distance)
         spec = dataclasses.replace(spec, spawn=self._spawn_rules[0])
         if render_mode not in (None, *self.metadata["render_modes"]):
@@ -103,6 +113,16 @@ class ForageEnv(gym.Env):
         self._break = _NO_BREAK  # (geom being attacked, consecutive ticks)
         self._dt = SUBSTEPS * self.scene.model.opt.timestep  # what one step advances moving things by
         self._last_obs: dict[str, np.ndarray] | None = None
+
+    @property
+    def level(self) -> str:
+        """The task's level this env plays (``easy``, ``medium`` or ``hard``)."""
+        return self.task.level
+
+    @property
+    def max_episode_steps(self) -> int:
+        """The level's episode limit, which ``gymnasium.make`` applies unless given another."""
+        return self.task.max_episode_steps
 
     # ---- gymnasium API --------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):

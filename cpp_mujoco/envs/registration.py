@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import gymnasium as gym
+from gymnasium.envs.registration import WrapperSpec
 
 from cpp_mujoco.envs.spec import TaskSpec, load_specs
 
@@ -32,11 +33,28 @@ def make_forage_env(task: str, **kwargs):
     return ForageEnv(get_spec(task), **kwargs)
 
 
+def level_time_limit(env: gym.Env) -> gym.Env:
+    """The registered ids' last wrapper: a ``TimeLimit`` at the env's level's episode limit, unless
+    ``gymnasium.make(id, max_episode_steps=n)`` has already set one (an explicit limit wins).
+
+    The ids register no ``max_episode_steps`` of their own because the limit depends on the
+    ``level`` keyword, which only the made env knows; the wrapper stack is the one a registered
+    limit gives (``TimeLimit`` outermost), and ``env.spec.max_episode_steps`` is the limit in force.
+    ``max_episode_steps=-1`` (gymnasium's way to drop the limit) keeps the level's; a
+    :class:`~cpp_mujoco.envs.forage_env.ForageEnv` made directly has no limit.
+    """
+    if env.spec is not None and env.spec.max_episode_steps is not None:
+        return env
+    return gym.wrappers.TimeLimit(env, env.unwrapped.max_episode_steps)
+
+
 def register_envs() -> None:
+    """Register every shipped task with Gymnasium; ``gymnasium.make(id, level=...)`` picks a level."""
+    limit = WrapperSpec("LevelTimeLimit", "cpp_mujoco.envs.registration:level_time_limit", kwargs={})
     for spec in specs().values():
         if spec.id not in gym.registry:
             gym.register(id=spec.id, entry_point="cpp_mujoco.envs.registration:make_forage_env",
-                         kwargs={"task": spec.id}, max_episode_steps=spec.max_episode_steps)
+                         kwargs={"task": spec.id}, additional_wrappers=(limit,))
 
 
 def make(task: str, **kwargs) -> gym.Env:

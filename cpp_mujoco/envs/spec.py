@@ -1,8 +1,9 @@
 """Task specifications: one YAML file per task in ``cpp_mujoco/tasks``.
 
 A spec names the world to generate (``world``), what the forager starts with (``inventory``), the
-interaction that yields the target item (``target``) and where the forager may spawn (``spawn``).
-Adding a task whose parts the generators already support is adding a YAML file.
+interaction that yields the target item (``target``), where the forager may spawn (``spawn``) and the
+task's easier levels (``levels``: see :data:`LEVELS`). Adding a task whose parts the generators
+already support is adding a YAML file.
 """
 
 from __future__ import annotations
@@ -99,6 +100,9 @@ class TargetRule:
 
 @dataclass(frozen=True)
 class SpawnRule:
+    """Where the forager may spawn: the nearest target between the two distances (docs/design.md
+    "The five tasks" says how each generator measures them)."""
+
     min_target_distance: float = 20.0  # no target closer than this at spawn (m)
     max_target_distance: float = 60.0  # some target closer than this at spawn (m)
 
@@ -123,6 +127,22 @@ def spawn_rules(spawn_distance) -> tuple[SpawnRule, ...]:
     return tuple(SpawnRule.from_range(r) for r in (spawn_distance if nested else [spawn_distance]))
 
 
+LEVELS: tuple[str, ...] = ("easy", "medium", "hard")
+"""Every task's named levels, easiest first (docs/decisions.md "Levels: easy, medium, hard"). ``hard``
+is the task as its YAML file's top level states it, the default; ``easy`` and ``medium`` are given in
+the file's ``levels`` section, each a spawn rule and an episode limit."""
+
+DEFAULT_LEVEL = "hard"
+
+
+@dataclass(frozen=True)
+class Level:
+    """What a level sets: where the forager spawns and how many steps an episode may last."""
+
+    spawn: SpawnRule
+    max_episode_steps: int
+
+
 @dataclass(frozen=True)
 class TaskSpec:
     id: str
@@ -134,11 +154,25 @@ class TaskSpec:
     inventory: dict[str, int] = field(default_factory=dict)
     spawn: SpawnRule = SpawnRule()
     break_ticks: int = 1
+    # every level of the task by name, ``hard`` included (parse_spec builds it from the YAML)
+    levels: dict[str, Level] = field(default_factory=dict)
+    level: str = DEFAULT_LEVEL  # the level whose spawn rule and episode limit this spec holds
 
     @property
     def name(self) -> str:
         """The id without the namespace, e.g. ``HarvestLog-v0``."""
         return self.id.split("/", 1)[-1]
+
+    def at_level(self, level: str) -> "TaskSpec":
+        """This task at ``level`` (one of :data:`LEVELS`): its spawn rule and episode limit replaced
+        by the level's. An unknown level is refused with the task's valid ones listed."""
+        if level == self.level:
+            return self
+        if not isinstance(level, str) or level not in self.levels:
+            valid = ", ".join(n for n in LEVELS if n in self.levels) or self.level
+            raise ValueError(f"unknown level {level!r} for {self.id}; valid levels: {valid}")
+        chosen = self.levels[level]
+        return dataclasses.replace(self, spawn=chosen.spawn, max_episode_steps=chosen.max_episode_steps, level=level)
 
 
 def _build(cls: type, raw: dict[str, Any], where: str) -> Any:
@@ -161,13 +195,42 @@ def parse_spec(raw: dict[str, Any], where: str = "spec") -> TaskSpec:
     world = _build(generators[gen], world_raw, f"{where}: world")
     target = _build(TargetRule, raw.pop("target"), f"{where}: target")
     spawn = _build(SpawnRule, raw.pop("spawn", {}), f"{where}: spawn")
+    if "level" in raw:
+        raise ValueError(f"{where}: 'level' is chosen when an env is made, not in a task file; "
+                         f"give easy and medium under 'levels' (hard is the task's top level)")
+    levels = _parse_levels(raw.pop("levels", {}), f"{where}: levels")
     spec = _build(TaskSpec, {**raw, "world": world, "target": target, "spawn": spawn}, where)
+    spec = dataclasses.replace(spec, levels={**levels, DEFAULT_LEVEL: Level(spec.spawn, spec.max_episode_steps)})
     for item in [target.item, target.requires, target.consumes, *spec.inventory]:
         if item is not None and item not in ITEMS:
             raise ValueError(f"{where}: unknown item {item!r}; items are {ITEMS}")
     if target.block not in BLOCKS:
         raise ValueError(f"{where}: unknown block {target.block!r}; blocks are {BLOCKS}")
     return spec
+
+
+def _parse_levels(raw: dict[str, Any], where: str) -> dict[str, Level]:
+    """The easier levels of a task file, validated, in :data:`LEVELS` order."""
+    easier = [n for n in LEVELS if n != DEFAULT_LEVEL]
+    unknown = sorted(set(raw) - set(easier))
+    if unknown:
+        raise ValueError(f"{where}: unknown level(s) {unknown}; a task file gives {easier} "
+                         f"({DEFAULT_LEVEL!r} is the task's own spawn and max_episode_steps)")
+    levels = {}
+    for name in (n for n in easier if n in raw):
+        entry = dict(raw[name])
+        missing = sorted({"spawn", "max_episode_steps"} - set(entry))
+        if missing:
+            raise ValueError(f"{where}.{name}: missing {missing}")
+        spawn = _build(SpawnRule, entry.pop("spawn"), f"{where}.{name}.spawn")
+        if not 0.0 <= spawn.min_target_distance < spawn.max_target_distance:
+            raise ValueError(f"{where}.{name}.spawn: needs 0 <= min_target_distance < max_target_distance, got "
+                             f"({spawn.min_target_distance}, {spawn.max_target_distance})")
+        level = _build(Level, {**entry, "spawn": spawn}, f"{where}.{name}")
+        if not isinstance(level.max_episode_steps, int) or level.max_episode_steps < 1:
+            raise ValueError(f"{where}.{name}: max_episode_steps must be an int >= 1, got {level.max_episode_steps!r}")
+        levels[name] = level
+    return levels
 
 
 def load_specs() -> dict[str, TaskSpec]:

@@ -247,11 +247,12 @@ class SurfaceScene(Scene):
         p = self.params
         n = rng.integers(p.sheep[0], p.sheep[1] + 1)
         lo = max(self.spec.spawn.min_target_distance, 3.0)
+        hi = min(p.sheep_radius, self.spec.spawn.max_target_distance)  # a spawn rule's max narrows the herd
         pts = []
         for _ in range(n * 50):
             if len(pts) == n:
                 break
-            r, a = rng.uniform(lo, max(p.sheep_radius, lo + 1)), rng.uniform(0, 2 * np.pi)
+            r, a = rng.uniform(lo, max(hi, lo + 1)), rng.uniform(0, 2 * np.pi)
             q = center + r * np.array([np.cos(a), np.sin(a)])
             if np.all(np.abs(q) < p.half_size - 2) and not self.blocked(q[None])[0]:
                 pts.append(q)

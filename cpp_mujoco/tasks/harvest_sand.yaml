@@ -15,3 +15,6 @@ world:
   beach: true
 target: {item: sand, action: attack, block: sand}
 spawn: {min_target_distance: 20.0, max_target_distance: 40.0}
+levels:  # easier variants (docs/decisions.md "Levels: easy, medium, hard"); hard is the task above
+  easy: {spawn: {min_target_distance: 2.0, max_target_distance: 4.4}, max_episode_steps: 250}
+  medium: {spawn: {min_target_distance: 4.4, max_target_distance: 10.0}, max_episode_steps: 500}

@@ -17,3 +17,6 @@ world:
 inventory: {shears: 1}
 target: {item: wool, action: use, block: sheep, requires: shears}
 spawn: {min_target_distance: 8.0, max_target_distance: 15.0}
+levels:  # easier variants (docs/decisions.md "Levels: easy, medium, hard"); hard is the task above
+  easy: {spawn: {min_target_distance: 2.0, max_target_distance: 4.4}, max_episode_steps: 250}
+  medium: {spawn: {min_target_distance: 4.4, max_target_distance: 10.0}, max_episode_steps: 500}

@@ -58,6 +58,8 @@ def make_task_env(cfg: TrainConfig) -> gym.Env:
     import cpp_mujoco  # noqa: F401  (registers the tasks)
 
     kwargs: dict = {} if cfg.env.max_episode_steps is None else {"max_episode_steps": cfg.env.max_episode_steps}
+    if cfg.env.level is not None:
+        kwargs["level"] = cfg.env.level
     if cfg.env.spawn_distance is not None:
         kwargs["spawn_distance"] = tuple(cfg.env.spawn_distance)
     return gym.make(cfg.env.task, **kwargs)

@@ -59,6 +59,7 @@ class PerEpisode(Observer):
     def __init__(self, observers: list[Observer], num_envs: int):
         self.observers = observers
         self.slots = [self._fresh() for _ in range(num_envs)]
+        self._unused = set(range(num_envs))   # slots whose evaluators have seen no step yet
         self.policy_keys = tuple(k for e in self.slots[0] for k in e.policy_keys)
         self.needs_prediction = any(e.needs_prediction for e in self.slots[0])
         self._rows: list[dict[str, np.ndarray]] = []
@@ -67,9 +68,13 @@ class PerEpisode(Observer):
         return [o.evaluator(1) for o in self.observers]
 
     def restart(self, i: int) -> None:
-        self.slots[i] = self._fresh()
+        if i in self._unused:   # still fresh: a copy of CPP's memory costs tens of ms
+            self._unused.discard(i)
+        else:
+            self.slots[i] = self._fresh()
 
     def on_step(self, step: dict[str, np.ndarray], info: dict[str, Any]) -> dict[str, np.ndarray]:
+        self._unused.clear()
         self._rows, keys = [], []
         for i, evaluators in enumerate(self.slots):
             row = _row(step, i)
@@ -219,7 +224,7 @@ def write_report(out: Path, cfg, checkpoint, env_steps: int, episodes: int, mode
               "preset": cfg.agent.preset, "checkpoint": str(checkpoint), "env_steps": int(env_steps),
               "protocol": {"episodes": episodes, "mode": mode, "split": split,
                            "seeds": f"{eval_seeds(1, split)[0]}+k (held out)", "torch_threads": torch.get_num_threads(),
-                           "max_steps": limit, "spawn_distance": cfg.env.spawn_distance},
+                           "max_steps": limit, "level": cfg.env.level, "spawn_distance": cfg.env.spawn_distance},
               **summary, "seconds": seconds, "per_episode": per_episode}
     tmp = out.with_suffix(".tmp")
     tmp.write_text(json.dumps(report, indent=2))
