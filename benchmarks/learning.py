@@ -46,7 +46,7 @@ EXTRA_EVALS = {"sampled": (("sample", False), "sampled policy"),
                "on_task": (("mode", True), "on the task itself"),
                "on_task_sampled": (("sample", True), "on the task itself, sampled")}
 SUMMARY = ("success_rate", "steps_to_success", "return")
-ENV_OVERRIDES = ("spawn_distance", "max_episode_steps")  # env-section fields that change the task's env
+ENV_OVERRIDES = ("level", "spawn_distance", "max_episode_steps")  # env-section fields that change the task's env
 
 
 @dataclass(frozen=True)

@@ -230,7 +230,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("eval", help="evaluate runs with the paper protocol; writes <run>/eval.json")
     p.add_argument("runs", nargs="+")
     p.add_argument("--episodes", type=int, default=100)
-    p.add_argument("--parallel", type=int, default=8, help="envs batched through the policy")
+    p.add_argument("--parallel", type=int, default=8,
+                   help="envs batched through the policy (speed only: the episodes do not depend on it)")
     p.add_argument("--checkpoint", default=None, help="a specific checkpoint directory (default: latest)")
     p.add_argument("--mode", choices=("mode", "sample"), default="mode",
                    help="act with the actor's mode (the paper's protocol, eval.json) or sample from it "

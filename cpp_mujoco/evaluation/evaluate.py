@@ -55,7 +55,7 @@ def evaluate_run(run: str | Path, episodes: int = 100, parallel: int = 8, checkp
     paper's protocol) or its samples (`mode="sample"`, the training-time behaviour). Writes
     <run>/eval.json, or <run>/eval-sample.json for samples, so tables keep reading the protocol's.
 
-    `task_defaults` plays a run trained on a variant of its task (`spawn_distance`,
+    `task_defaults` plays a run trained on a level or variant of its task (`level`, `spawn_distance`,
     `max_episode_steps`: a curriculum stage) on the task itself, with the spawn rule and episode
     limit of its spec; the report goes to eval-task[-sample].json. `split="validation"` plays the
     validation seeds (cpp_mujoco.training.envs.VALIDATION_SEED_BASE + k), to choose a checkpoint
@@ -73,7 +73,7 @@ def evaluate_run(run: str | Path, episodes: int = 100, parallel: int = 8, checkp
     if task_defaults:
         if cfg.env.task.startswith("dmc/"):
             raise ValueError(f"task_defaults plays a cpp_mujoco task's own spawn rule; {cfg.env.task} has none")
-        cfg.env.spawn_distance, cfg.env.max_episode_steps = None, None
+        cfg.env.level, cfg.env.spawn_distance, cfg.env.max_episode_steps = None, None, None
     t0 = time.time()
     results = run_episodes(built.agent, lambda: make_task_env(cfg), seeds, parallel, mode, built.observers,
                            progress=progress)
