@@ -224,7 +224,7 @@ def write_report(out: Path, cfg, checkpoint, env_steps: int, episodes: int, mode
               "preset": cfg.agent.preset, "checkpoint": str(checkpoint), "env_steps": int(env_steps),
               "protocol": {"episodes": episodes, "mode": mode, "split": split,
                            "seeds": f"{eval_seeds(1, split)[0]}+k (held out)", "torch_threads": torch.get_num_threads(),
-                           "max_steps": limit, "spawn_distance": cfg.env.spawn_distance},
+                           "max_steps": limit, "level": cfg.env.level, "spawn_distance": cfg.env.spawn_distance},
               **summary, "seconds": seconds, "per_episode": per_episode}
     tmp = out.with_suffix(".tmp")
     tmp.write_text(json.dumps(report, indent=2))
