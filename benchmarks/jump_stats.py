@@ -15,6 +15,13 @@ zoom gain s' - s against the is_zoomed threshold 2 std(s) (the labeler's lifetim
 score at that step), the fraction of zooms that pass it, the fraction whose peak is near the centre,
 and the jumps of the first episode (while std(s) is still small) vs the later ones.
 
+``--cpp`` adds CPP's rows: the same oracle episodes through the training loop's
+`CognitionObserver` (shipped U-Net, cognition stack, Eq. 12's decision j_t = [max M_t > θ_{t-1}]
+with a centred peak, then the zoomed-score gate), with an untrained `debug`-preset CPP agent
+supplying e_t, r̂_t and ô_t, once per gate spread: ``score`` (LS-Imagine's 2 std(s)) and ``step``
+(CPP's default, 2 std of the one-step score change; docs/decisions.md "CPP's jump labels on every
+task").
+
 ``--fill`` / ``--delta-cap`` change the zoom window's fill (``score.zoom_window``) and the Δ cap
 (``JumpLabeler.max_steps``) for a what-if run; with ``--tag T`` the results go to
 ``jump_stats_T.{json,md,png}`` and the committed default table is left alone.
@@ -118,6 +125,61 @@ def run(task: str, policy: str, episodes: int, max_steps: int, first_seed: int, 
             "seconds": time.perf_counter() - t0}
 
 
+def run_cpp(task: str, episodes: int, max_steps: int, first_seed: int, run_cfg, agent, spread: str) -> dict:
+    """CPP's jump labels on oracle episodes of ``task`` with the gate spread ``spread``."""
+    from cpp_diagnostics import observer_rollout
+
+    r = observer_rollout(run_cfg, agent, task, {"cpp.regulator.jump_gate_spread": spread}, episodes, max_steps,
+                         first_seed)
+    steps, lab, d = len(r["rec"]["jump"]), r["labels"], r["reached_delta"]
+    return {"task": task, "gate_spread": spread, "steps": steps, "decision_frac": float(r["rec"]["decision"].mean()),
+            "jumps": lab["jumps"], "per_1000": 1000.0 * lab["jumps"] / steps, "reached": lab["reached"],
+            "expired": lab["expired"], "open": lab["open_at_episode_end"],
+            "delta1": int((d == 1).sum()), "delta_median": float(np.median(d)) if d.size else None}
+
+
+def cpp_rows(args) -> list[dict]:
+    """CPP's rows (``--cpp``) for every task and gate spread, with one untrained debug agent."""
+    import torch
+
+    from cpp_mujoco.training.agents import build
+    from cpp_mujoco.training.config import resolve
+
+    def run_config(task: str):   # resolved per task: the score range in r^c is the task's own
+        return resolve({"run.agent": "cpp", "env.task": f"cpp_mujoco/{task}"}, ["debug"])
+
+    env = gym.make(f"cpp_mujoco/{args.tasks[0]}")
+    torch.manual_seed(0)
+    agent = build(run_config(args.tasks[0]), env.observation_space, env.action_space).agent
+    env.close()
+    rows = []
+    for task in args.tasks:
+        run_cfg = run_config(task)
+        for spread in ("score", "step"):
+            torch.manual_seed(0)
+            rows.append(run_cpp(task, args.episodes, args.max_steps, args.seed, run_cfg, agent, spread))
+            print(f"{task} cpp gate {spread}: {rows[-1]['jumps']} labels, {rows[-1]['per_1000']:.1f} per 1000 steps",
+                  flush=True)
+    return rows
+
+
+def cpp_table(rows: list[dict], ls: list[dict]) -> list[str]:
+    ls_oracle = {r["task"]: r for r in ls if r["policy"] == "oracle"}
+    lines = ["", "CPP on the same oracle episodes (`--cpp`; an untrained `debug` CPP agent supplies e_t, r̂_t, ô_t): "
+             "share of steps with an Eq. 12 decision, jump labels per 1,000 steps under each gate spread "
+             "(`cpp.regulator.jump_gate_spread`), next to LS-Imagine's rule above; reached / expired at the cap / "
+             "open at an episode end; Δ = 1 labels and the median reached Δ.", "",
+             "| task | gate spread | steps | decisions | labels | per 1,000 steps | LS-Imagine per 1,000 | reached / expired / open | Δ = 1 | Δ p50 |",
+             "|---|---|---:|---:|---:|---:|---:|---|---:|---:|"]
+    for r in rows:
+        l = ls_oracle.get(r["task"])
+        lsr = "-" if l is None else f"{1000 * l['jump_frac']:.1f}"
+        dm = "-" if r["delta_median"] is None else f"{r['delta_median']:.0f}"
+        lines.append(f"| {r['task']} | {r['gate_spread']} | {r['steps']} | {r['decision_frac']:.3f} | {r['jumps']} | "
+                     f"{r['per_1000']:.1f} | {lsr} | {r['reached']} / {r['expired']} / {r['open']} | {r['delta1']} | {dm} |")
+    return lines
+
+
 def plot(rows: list[dict], path: Path, cap: int) -> None:
     import matplotlib
 
@@ -150,6 +212,8 @@ def main(argv=None) -> None:
     p.add_argument("--tasks", nargs="*", default=list(TASKS))
     p.add_argument("--fill", type=float, default=None, help="zoom window fill (default: score.zoom_window's)")
     p.add_argument("--delta-cap", type=int, default=64, help="Δ cap (JumpLabeler.max_steps)")
+    p.add_argument("--policies", nargs="+", default=["oracle", "random"], choices=("oracle", "random"))
+    p.add_argument("--cpp", action="store_true", help="add CPP's rows (oracle episodes, both gate spreads)")
     p.add_argument("--tag", default="", help="write jump_stats_TAG.* instead of jump_stats.*")
     p.add_argument("--out", type=Path, default=None,
                    help="write OUT/jump_stats.json, OUT/jump_stats.md and OUT/jump_stats.png (jump_stats_TAG.* "
@@ -164,12 +228,13 @@ def main(argv=None) -> None:
     rows = []
     t0 = time.perf_counter()
     for task in args.tasks:
-        for policy in ("oracle", "random"):
+        for policy in args.policies:
             row = run(task, policy, args.episodes, args.max_steps, args.seed, predictor, args.fill, args.delta_cap)
             rows.append(row)
             print(f"{task} {policy}: {row['steps']} steps, jump frac {row['jump_frac']:.3f}, "
                   f"resolved {row['resolved']} (capped {row['capped']}), unresolved {row['unresolved']}, "
                   f"{row['seconds']:.0f} s", flush=True)
+    crows = cpp_rows(args) if args.cpp else []
     command = "python benchmarks/jump_stats.py " + " ".join(sys.argv[1:] if argv is None else argv)
     meta = {"command": command, "max_steps": args.max_steps, "predictor": "shipped U-Net",
             "zoom_fill": fill, "delta_cap": args.delta_cap,
@@ -210,6 +275,8 @@ def main(argv=None) -> None:
         lines.append(f"| {r['task']} | {r['policy']} | {n_z} | {gs} | {ts} | {f3(r['zooms_passing_frac'])} | "
                      f"{f3(r['zooms_centred_frac'])} | {f3(r['centred_zoom_gain_p50'])} | "
                      f"{r['first_episode_jumps']} / {r['jumps'] - r['first_episode_jumps']} | {r['score_std_end']:.3f} |")
+    if crows:
+        lines += cpp_table(crows, rows)
     lines += ["", "Oracle success below 100% is the step cut (the oracle needs 56-310 steps on average). "
               "Most random-policy labels hit the Δ cap (the score never rises above the zoomed score). "
               "Why HarvestWater gets (almost) no jump labels, with these numbers: docs/ls_imagine.md, "
@@ -219,7 +286,7 @@ def main(argv=None) -> None:
         print("(nothing written: --out writes the files)", file=sys.stderr)
         return
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / f"{stem}.json").write_text(json.dumps({"meta": meta, "rows": rows}, indent=1))
+    (args.out / f"{stem}.json").write_text(json.dumps({"meta": meta, "rows": rows, "cpp_rows": crows}, indent=1))
     plot(rows, args.out / f"{stem}.png", args.delta_cap)
     (args.out / f"{stem}.md").write_text("\n".join(lines) + "\n")
 

@@ -2,10 +2,11 @@
 the same oracle frames (docs/decisions.md "CPP's jump labels on every task").
 
 A sand frame whose map peak beats θ_t shows the beach as a strip across the whole view, whose peak
-region already covers about the zoom's fill, so the zoom window spans 0.9-1 of the frame and the
-zoomed score gains 0.00-0.02; the arrival frames (s_t up to 0.78) set the score's std, so
-LS-Imagine's gate s' >= s + 2 std(s) rejected every CPP zoom. CPP's gate measures the gain in the
-std of one-step score changes instead (`RegulatorConfig.jump_gate_spread`)."""
+region already covers about the zoom's fill, so the zoom window spans 0.6-0.95 of the frame (all of
+it in reach) and the zoomed score gains -0.005 to +0.03; the arrival frames (s_t up to 0.78) set
+the score's std, so LS-Imagine's gate s' >= s + 2 std(s) rejected every CPP zoom. CPP's gate
+measures the gain in the std of one-step score changes instead (`RegulatorConfig.jump_gate_spread`).
+On the old rule this test's CPP count is the third one, 0."""
 
 import gymnasium as gym
 import numpy as np
