@@ -85,7 +85,7 @@ class CPPAgent(LSImagineAgent):
                        ) -> tuple[WorldModel, ActorCritic]:
         n = int(act_space.n)
         wm = LongTermWorldModel(obs_space, n, config.world_model, self.variant.ls)
-        # The cognition features f(o) are the encoder's embeddings (docs/cpp.md item 18).
+        # The cognition features f(o) are the encoder's embeddings (docs/cpp.md item 19).
         self.embed_dim = int(wm.encoder.out_dim)
         behavior = LSActorCritic(wm.feat_dim, n, config.behavior, config.world_model.bins,
                                  return_end=self.variant.ls.return_end)

@@ -142,7 +142,7 @@ class CognitionBatch:
         r = np.asarray(reward, dtype=np.float64).reshape(N)
         score = np.asarray(affordance_score).reshape(N)
         rc = cognitive_reward(r, score, self.cfg.score_range)
-        reg_range = self.cfg.regulator.score_range   # UMPR's own scale (docs/cpp.md item 15)
+        reg_range = self.cfg.regulator.score_range   # UMPR's own scale (docs/cpp.md item 16)
         rc_reg = rc if reg_range is None else cognitive_reward(r, score, reg_range)
         r_hat = np.asarray(reward_pred, dtype=np.float64).reshape(N)
         r_err = np.abs(r - r_hat)
