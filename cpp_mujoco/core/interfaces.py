@@ -91,6 +91,13 @@ class Observer:
         adds nothing."""
         return Observer()
 
+    def batch_inputs(self, step: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Evaluators only: values (B, ...) that `on_step` needs and that depend on nothing but the
+        step's rows and the run's networks (e.g. the U-Net's maps), computed once for a batch of
+        per-episode evaluators (`training.episodes.PerEpisode` hands each its row in `step`).
+        Default: none."""
+        return {}
+
     def on_policy(self, step: dict[str, np.ndarray], agent_info: dict[str, Any]) -> None:
         """Evaluators only: after the policy acted on `step`, with its info."""
 

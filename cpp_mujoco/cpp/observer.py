@@ -53,6 +53,7 @@ from cpp_mujoco.cpp import CognitionBatch, CognitionConfig
 from cpp_mujoco.cpp.agent import THETA_KEY
 from cpp_mujoco.cpp.memory import context_dim, observation_rmse
 from cpp_mujoco.cpp.regulator import jump_flag
+from cpp_mujoco.ls_imagine.observer import MAPS_KEY
 
 PHASE_DIM = 3
 COG_FIELDS = ("phase", THETA_KEY, "uncertainty", "entropy_scale", "cpp_jump")
@@ -230,7 +231,8 @@ class CognitionObserver(Observer):
 class CognitionEval(Observer):
     """CPP's cognition for evaluation envs: the training observer's step sequence (commit, reset,
     hand φ / c to the policy, observe after it) on a CognitionBatch of their own, which starts from
-    a copy of the run's feature statistics and episodic memory. No jump labels or replay fields."""
+    a copy of the run's feature statistics and episodic memory. No jump labels or replay fields.
+    Its maps M_t come from the step when `batch_inputs` computed them for a batch of episodes."""
 
     needs_prediction = True   # ε_o and r̂_t come from the policy's prior predictions
 
@@ -243,10 +245,13 @@ class CognitionEval(Observer):
         self._maps: np.ndarray | None = None
         self._score: np.ndarray | None = None
 
+    def batch_inputs(self, step: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        return {MAPS_KEY: self.aff.maps(np.asarray(step[self.image_key]))}   # M_t, stateless
+
     def on_step(self, step: dict[str, np.ndarray], info: dict[str, Any]) -> dict[str, np.ndarray]:
         _begin_step(self.cog, self._observed, step)
         self._observed = False
-        self._maps = self.aff.maps(np.asarray(step[self.image_key]))
+        self._maps = self.aff.step_maps(step)
         self._score = np.asarray(affordance_score(self._maps), np.float64).reshape(len(self._maps))
         handed = _handed(self.cog, self._last, np.asarray(step["is_first"], bool))
         return {**self.aff.channel(self._maps), "wm_cond": handed["wm_cond"], "ac_cond": handed["ac_cond"]}

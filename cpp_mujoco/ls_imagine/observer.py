@@ -227,9 +227,17 @@ class AffordanceObserver(Observer):
             self.pipe.intrinsic.load_state_dict(state["intrinsic"])
 
 
+# An evaluation step's U-Net maps (B, H, W) float32 in [0, 1], computed once for a batch of
+# per-episode evaluators (`AffordanceEval.batch_inputs`).
+MAPS_KEY = "affordance_maps"
+
+
 class AffordanceEval(Observer):
     """AffordanceObserver's evaluation side: the affordance channel the policy reads (with labels,
-    i.e. for ls_imagine / cpp), computed by the run's predictor; no labels, no training state."""
+    i.e. for ls_imagine / cpp), computed by the run's predictor; no labels, no training state.
+    Batched per-episode evaluators (`training.episodes.PerEpisode`) run the U-Net once per step on
+    all rows (`batch_inputs`) and read their row's maps from the step (MAPS_KEY); an evaluator
+    called on its own predicts its step's maps itself (`step_maps`)."""
 
     def __init__(self, train: AffordanceObserver):
         self.predictor, self.task, self.image_key = train.predictor, train.task, train.image_key
@@ -238,9 +246,19 @@ class AffordanceEval(Observer):
     def maps(self, rgb: np.ndarray) -> np.ndarray:
         return np.asarray(self.predictor.predict(rgb, self.task))
 
+    def step_maps(self, step: dict[str, np.ndarray]) -> np.ndarray:
+        """The maps of the step's frames: those `batch_inputs` computed for the batch, else the
+        U-Net on the step's own frames."""
+        if MAPS_KEY in step:
+            return np.asarray(step[MAPS_KEY])
+        return self.maps(np.asarray(step[self.image_key]))
+
     def channel(self, maps: np.ndarray) -> dict[str, np.ndarray]:
         return {k: to_channel(maps) for k in self.policy_keys}
 
-    def on_step(self, step: dict[str, np.ndarray], info: dict[str, Any]) -> dict[str, np.ndarray]:
+    def batch_inputs(self, step: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         # dreamerv3's evaluation needs no map (the intrinsic reward is not used when acting)
-        return self.channel(self.maps(np.asarray(step[self.image_key]))) if self.policy_keys else {}
+        return {MAPS_KEY: self.maps(np.asarray(step[self.image_key]))} if self.policy_keys else {}
+
+    def on_step(self, step: dict[str, np.ndarray], info: dict[str, Any]) -> dict[str, np.ndarray]:
+        return self.channel(self.step_maps(step)) if self.policy_keys else {}

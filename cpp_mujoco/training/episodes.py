@@ -54,7 +54,9 @@ class PerEpisode(Observer):
     slot i fresh ones (`Observer.evaluator(1)` of each run observer) when it starts an episode, so
     each episode's observer state (CPP's feature statistics and memories, phase, regulator) starts
     from the run's and is never shared with the episodes batched beside it or played before it.
-    Acts as one evaluator of the whole batch: fields are computed row by row and stacked."""
+    Acts as one evaluator of the whole batch: what depends only on the step's frames (the U-Net's
+    maps, `Observer.batch_inputs`) is computed once for all rows by slot 0's evaluators, each
+    slot's evaluators get their row of it in their step, and their fields are stacked."""
 
     def __init__(self, observers: list[Observer], num_envs: int):
         self.observers = observers
@@ -75,9 +77,12 @@ class PerEpisode(Observer):
 
     def on_step(self, step: dict[str, np.ndarray], info: dict[str, Any]) -> dict[str, np.ndarray]:
         self._unused.clear()
+        shared: dict[str, np.ndarray] = {}
+        for e in self.slots[0]:   # stateless (batch_inputs' contract): any slot's evaluators will do
+            shared.update(e.batch_inputs(step))
         self._rows, keys = [], []
         for i, evaluators in enumerate(self.slots):
-            row = _row(step, i)
+            row = {**_row(step, i), **_row(shared, i)}
             for e in evaluators:
                 produced = e.on_step(row, info)
                 row.update(produced)

@@ -1,6 +1,7 @@
 """Evaluation repeats whatever the batching: the same agent and seeds give the same episodes
 (actions, returns, successes) at parallel 1, 2 and 4, for plain DreamerV3 and for CPP, whose
-cognition runs per episode in evaluation (training.episodes.PerEpisode)."""
+cognition runs per episode in evaluation (training.episodes.PerEpisode) while its U-Net runs once
+per step on the whole batch."""
 
 from __future__ import annotations
 
@@ -9,6 +10,8 @@ import numpy as np
 import pytest
 import torch
 
+from cpp_mujoco.affordance.predictor import AffordancePredictor
+from cpp_mujoco.cpp.agent import CPPAgent
 from cpp_mujoco.training import agents as agent_registry
 from cpp_mujoco.training.config import resolve
 from cpp_mujoco.training.envs import eval_seeds, make_task_env, space_of
@@ -62,3 +65,34 @@ def test_episodes_do_not_depend_on_the_batch(agent_name, mode, monkeypatch):
             np.testing.assert_array_equal(batched_actions[seed], actions[seed],
                                           err_msg=f"{agent_name} seed {seed} at parallel {parallel}")
         assert batched_outcomes == outcomes
+
+
+def test_cpp_maps_come_from_one_prediction_per_step(monkeypatch):
+    """The U-Net runs once per vector step on all rows, and each episode's evaluator reads its own
+    row: with a stand-in map that is exact whatever the batch (the frame's grey level), the episodes
+    at parallel 3 equal those at parallel 1, so no row reached another episode."""
+    monkeypatch.setenv("MUJOCO_GL", "egl")
+    torch.set_num_threads(1)
+    rows: list[int] = []   # frames per predictor call
+    steps: list[int] = []  # envs per policy call
+
+    def grey(self, rgb_batch, task_ids, envs=None):
+        rows.append(len(rgb_batch))
+        return np.asarray(rgb_batch, np.float32).mean(-1) / 255.0
+
+    policy = CPPAgent.policy
+
+    def counted(self, obs, *args, **kwargs):
+        steps.append(len(obs["is_first"]))
+        return policy(self, obs, *args, **kwargs)
+
+    monkeypatch.setattr(AffordancePredictor, "predict", grey)
+    monkeypatch.setattr(CPPAgent, "policy", counted)
+    actions, outcomes = play("cpp", 1)
+    assert rows == steps and set(rows) == {1}
+    rows.clear(), steps.clear()
+    batched_actions, batched_outcomes = play("cpp", 3)
+    assert rows == steps and set(rows) == {3}   # one call of 3 frames per step, not 3 calls of one
+    for seed in SEEDS:
+        np.testing.assert_array_equal(batched_actions[seed], actions[seed], err_msg=f"seed {seed}")
+    assert batched_outcomes == outcomes
