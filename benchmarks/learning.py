@@ -34,6 +34,7 @@ import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -87,28 +88,37 @@ def make_jobs(tasks: list[str], agents: list[str], seeds: list[int], steps: int,
             for seed in seeds for task in tasks for agent in agents]
 
 
+def run_cli(args: list[str], threads: int, log_path: Path, name: str) -> None:
+    """Run `cpp-mujoco ARGS` in a child process with `threads` torch threads, appending its output
+    to `log_path`; raises (with the log's tail) if it fails."""
+    # The job runs this checkout's code (PYTHONPATH), whatever copy of cpp_mujoco is installed.
+    env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"), OMP_NUM_THREADS=str(threads),
+               PYTHONPATH=os.pathsep.join([str(REPO), *filter(None, [os.environ.get("PYTHONPATH")])]))
+    with open(log_path, "a") as log:
+        proc = subprocess.run([sys.executable, "-m", "cpp_mujoco.cli", *args], cwd=REPO, env=env, stdout=log,
+                              stderr=subprocess.STDOUT)
+    if proc.returncode != 0:
+        tail = Path(log_path).read_text()[-2000:]
+        raise RuntimeError(f"job {name} exited with {proc.returncode}; log tail:\n{tail}")
+
+
 def run_job(job: Job, threads: int) -> dict:
     """Run (or resume) one training job to completion in a child process; raises if it fails so
     that Ray retries it (the retry resumes from the job's last checkpoint)."""
     logdir = Path(job.logdir)
     logdir.mkdir(parents=True, exist_ok=True)
-    # The job runs this checkout's code (PYTHONPATH), whatever copy of cpp_mujoco is installed.
-    env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"), OMP_NUM_THREADS=str(threads),
-               PYTHONPATH=os.pathsep.join([str(REPO), *filter(None, [os.environ.get("PYTHONPATH")])]))
     t0 = time.time()
-    with open(logdir / "train.log", "a") as log:
-        proc = subprocess.run([sys.executable, "-m", "cpp_mujoco.cli", *job.train_args(), "--threads", str(threads)],
-                              cwd=REPO, env=env, stdout=log, stderr=subprocess.STDOUT)
-    if proc.returncode != 0:
-        tail = (logdir / "train.log").read_text()[-2000:]
-        raise RuntimeError(f"job {job.name} exited with {proc.returncode}; log tail:\n{tail}")
+    run_cli([*job.train_args(), "--threads", str(threads)], threads, logdir / "train.log", job.name)
     report = json.loads((logdir / "eval.json").read_text())
     return {"job": asdict(job), "seconds": time.time() - t0, "eval": {k: report[k] for k in SUMMARY}}
 
 
 def run_sweep(jobs: list[Job], address: str | None, cpus_per_job: float, num_cpus: int | None,
-              threads: int) -> list[dict]:
-    """Submit every job as a Ray task and wait for all of them (printing each as it finishes)."""
+              threads: int, work: Callable[[Job, int], dict] = run_job,
+              on_done: Callable[[dict], None] | None = None) -> list[dict]:
+    """Submit every job as a Ray task running `work(job, threads)` (default: `run_job`; a result
+    holds the job, its "seconds" and its "eval" summary) and wait for all of them, printing each
+    and handing it to `on_done` as it finishes."""
     import ray
 
     if address:
@@ -119,19 +129,30 @@ def run_sweep(jobs: list[Job], address: str | None, cpus_per_job: float, num_cpu
         os.environ.setdefault("RAY_worker_niceness", "0")
         ray.init(num_cpus=num_cpus, include_dashboard=False, log_to_driver=False)
     try:
-        remote = ray.remote(num_cpus=cpus_per_job, max_retries=1, retry_exceptions=True)(run_job)
+        # Benchmark scripts imported by name (this one, from campaign.py; a `work` of another
+        # script) are sent by value: the workers cannot import benchmarks/*.py.
+        for module in {__name__, work.__module__} - {"__main__"}:
+            ray.cloudpickle.register_pickle_by_value(sys.modules[module])
+        remote = ray.remote(num_cpus=cpus_per_job, max_retries=1, retry_exceptions=True)(work)
         pending = {remote.remote(job, threads): job for job in jobs}
         results = []
         while pending:
             done, _ = ray.wait(list(pending), num_returns=1)
-            job = pending.pop(done[0])
-            result = ray.get(done[0])
-            results.append(result)
-            print(f"[{len(results)}/{len(jobs)}] {job.name}: success {result['eval']['success_rate']:.0f}% "
-                  f"in {result['seconds'] / 60:.1f} min", flush=True)
+            pending.pop(done[0])
+            results.append(ray.get(done[0]))
+            report_done(results[-1], len(results), len(jobs), on_done)
         return results
     finally:
         ray.shutdown()
+
+
+def report_done(result: dict, done: int, total: int, on_done: Callable[[dict], None] | None = None) -> None:
+    """Print a finished job's line and hand its result to `on_done`."""
+    name = Path(result["job"]["logdir"]).name
+    print(f"[{done}/{total}] {name}: success {result['eval']['success_rate']:.0f}% "
+          f"in {result['seconds'] / 60:.1f} min", flush=True)
+    if on_done is not None:
+        on_done(result)
 
 
 class RandomAgent:

@@ -35,6 +35,15 @@ started from a copy of the run's feature statistics and episodic memory (`for_ev
 the same step sequence as in training, so the policy is evaluated with φ_t and c_t as it was
 trained; nothing flows back into the run's cognitive state.
 
+Training metrics (`metrics()`, one window per log row, reset after each): the affordance
+observer's, and under cpp/: jump_frac (Eq. 12 decisions per step), stored / memory_size / tau
+(DMIS's episodic memory of env 0), theta_mean (the latest θ), phase_explore / _approach /
+_complete (the share of steps handed each φ); where the env reports `info["phase_gt"]`, also
+phase_gt_explore / _approach / _complete (the ground-truth shares) and phase_agreement (the share
+of observed steps whose φ_t, computed from o_t in `on_added`, names o_t's phase_gt; prefill steps
+are not observed and not counted); theta_q10 / _q50 / _q90, the quantiles of the θ_t stored with
+the window's steps (Eqs. 23-28).
+
 Checkpoints: `state_dict()` holds the affordance observer's state and the whole cognitive state
 (`CognitionBatch.state_dict()`: episodic and working memories, τ, phases, regulators, feature
 mean, the uncommitted step) plus the last output handed to the policy.
@@ -54,11 +63,27 @@ from cpp_mujoco.cpp.agent import THETA_KEY
 from cpp_mujoco.cpp.memory import context_dim, observation_rmse
 from cpp_mujoco.cpp.regulator import jump_flag
 from cpp_mujoco.ls_imagine.observer import MAPS_KEY
+from cpp_mujoco.envs.spec import PHASES
 
 PHASE_DIM = 3
 COG_FIELDS = ("phase", THETA_KEY, "uncertainty", "entropy_scale", "cpp_jump")
 # The latest cognition output handed to the policy (and checkpointed as "last").
 OUTPUT_KEYS = ("phase_onehot", "context", "theta", "uncertainty", "entropy_scale")
+THETA_QUANTILES = (10, 50, 90)   # the θ_t percentiles of each metrics window
+
+
+def _phase_index(info: dict[str, Any], n: int) -> np.ndarray | None:
+    """Per env, the index in PHASES of the vector info's phase_gt (-1 where an env reported none);
+    None where the envs report no phase (dm_control tasks)."""
+    if "phase_gt" not in info:
+        return None
+    names, reported = info["phase_gt"], info.get("_phase_gt", np.ones(n, bool))
+    return np.array([PHASES.index(names[i]) if reported[i] and names[i] in PHASES else -1 for i in range(n)])
+
+
+def _window_stats() -> dict[str, Any]:
+    return {"steps": 0, "jumps": 0, "stored": 0, "phase_sum": np.zeros(PHASE_DIM), "observed": 0,
+            "agree": 0, "gt_sum": np.zeros(PHASE_DIM), "thetas": []}
 
 
 class _OnceMaps:
@@ -151,7 +176,8 @@ class CognitionObserver(Observer):
         self._maps: np.ndarray | None = None
         self._score: np.ndarray | None = None
         self._observed = False   # an observed, uncommitted step is pending in self.cog
-        self._stats = {"steps": 0, "jumps": 0, "stored": 0, "phase_sum": np.zeros(PHASE_DIM)}
+        self._phase_gt: np.ndarray | None = None   # this step's phase_gt indices, for the agreement rate
+        self._stats = _window_stats()
 
     def obs_spaces(self) -> dict[str, gym.Space]:
         return self.aff.obs_spaces()   # wm_cond / ac_cond are conditioning, not observations
@@ -180,6 +206,8 @@ class CognitionObserver(Observer):
         s["steps"] += n
         s["jumps"] += int(decision.sum())
         s["phase_sum"] += handed["wm_cond"].sum(0)
+        s["thetas"].append(np.asarray(handed[THETA_KEY], np.float64).copy())
+        self._phase_gt = _phase_index(info, n)
         out.update({"wm_cond": handed["wm_cond"], "ac_cond": handed["ac_cond"],
                     "phase": handed["wm_cond"].argmax(1).astype(np.float32), THETA_KEY: handed[THETA_KEY],
                     "uncertainty": self._last["uncertainty"].copy(),
@@ -194,6 +222,13 @@ class CognitionObserver(Observer):
             return   # prefill: no embedding / prior prediction yet
         self._last = _observe(self.cog, step, agent_info, self._maps, self._score, self.image_key)
         self._observed = True
+        if self._phase_gt is not None:   # φ_t from o_t against o_t's ground truth
+            gt, ours = self._phase_gt, self._last["phase_onehot"].argmax(1)
+            known = gt >= 0
+            s = self._stats
+            s["observed"] += int(known.sum())
+            s["agree"] += int((ours[known] == gt[known]).sum())
+            s["gt_sum"] += np.bincount(gt[known], minlength=PHASE_DIM)
 
     def relabel(self, replay, source) -> None:
         # wm_cond / ac_cond / cpp_jump come from the default-sigma score and the cognition stack, which a
@@ -211,9 +246,14 @@ class CognitionObserver(Observer):
         out.update({"cpp/jump_frac": s["jumps"] / steps, "cpp/stored": float(s["stored"]),
                     "cpp/memory_size": float(self.cog.memory[0].episodic.size),
                     "cpp/tau": float(self.cog.memory[0].episodic.tau), "cpp/theta_mean": float(self._last["theta"].mean()),
-                    **{f"cpp/phase_{k}": float(v) / steps for k, v in
-                       zip(("explore", "approach", "complete"), s["phase_sum"])}})
-        self._stats = {"steps": 0, "jumps": 0, "stored": 0, "phase_sum": np.zeros(PHASE_DIM)}
+                    **{f"cpp/phase_{k}": float(v) / steps for k, v in zip(PHASES, s["phase_sum"])}})
+        if s["observed"]:
+            out["cpp/phase_agreement"] = s["agree"] / s["observed"]
+            out.update({f"cpp/phase_gt_{k}": float(v) / s["observed"] for k, v in zip(PHASES, s["gt_sum"])})
+        if s["thetas"]:
+            q = np.percentile(np.concatenate(s["thetas"]), THETA_QUANTILES)
+            out.update({f"cpp/theta_q{p}": float(v) for p, v in zip(THETA_QUANTILES, q)})
+        self._stats = _window_stats()
         return out
 
     def state_dict(self) -> dict[str, Any]:

@@ -93,7 +93,7 @@ def _stats(values: list[float]) -> tuple[float, float, int] | None:
     return float(arr.mean()), float(arr.std(ddof=1)) if len(arr) > 1 else 0.0, len(arr)
 
 
-def _cell(stat: tuple[float, float, int] | None) -> str:
+def format_cell(stat: tuple[float, float, int] | None) -> str:
     if stat is None:
         return "-"
     mean, std, n = stat
@@ -124,14 +124,19 @@ def _write_csv(path: Path, first: str, columns: list[str], rows: list[tuple[str,
             w.writerow([name] + cells)
 
 
-def _table(runs, metric, row_defs, columns, first: str, out: Path, csv_name: str) -> tuple[str, set[int]]:
+def table_stats(runs: list[dict[str, Any]], metric: str,
+                row_defs: list[tuple[str, str]]) -> list[tuple[str, list[tuple[float, float, int] | None]]]:
+    """Per row (agent, label) of `row_defs`: its label and, per task in TASKS, (mean, sample std, n)
+    of `metric` over the runs' `eval` (None where the agent has no run on the task). A run is a
+    dict with "agent", "task" and "eval" (load_runs' or any record of that shape)."""
     groups = _group(runs, metric)
-    rows_md, rows_csv, counts = [], [], set()
-    for agent, label in row_defs:
-        stats = [_stats(groups.get((agent, task), [])) for task in TASKS]
-        counts |= {s[2] for s in stats if s}
-        rows_md.append([label] + [_cell(s) for s in stats])
-        rows_csv.append((label, stats))
+    return [(label, [_stats(groups.get((agent, task), [])) for task in TASKS]) for agent, label in row_defs]
+
+
+def _table(runs, metric, row_defs, columns, first: str, out: Path, csv_name: str) -> tuple[str, set[int]]:
+    rows_csv = table_stats(runs, metric, row_defs)
+    rows_md = [[label] + [format_cell(s) for s in stats] for label, stats in rows_csv]
+    counts = {s[2] for _, stats in rows_csv for s in stats if s}
     _write_csv(out / csv_name, first, columns, rows_csv)
     lines = ["| " + " | ".join([first] + columns) + " |", "|" + "---|" * (len(columns) + 1)]
     return "\n".join(lines + ["| " + " | ".join(row) + " |" for row in rows_md]), counts
@@ -143,8 +148,28 @@ def _seeds_note(counts: set[int]) -> str:
     return f"{'/'.join(map(str, sorted(counts)))} run(s) per cell"
 
 
+def run_curves(metrics: Path) -> dict[str, dict[int, float]] | None:
+    """A run's learning curves from its metrics.jsonl: {"eval": {env step: eval success rate (%)},
+    "train": {env step: training episode return}}; None without the file."""
+    if not metrics.exists():
+        return None
+    ev, tr = {}, {}
+    for line in metrics.read_text().splitlines():
+        try:
+            row = json.loads(line)
+        except ValueError:
+            continue
+        if row.get("kind") == "eval" and "eval/success_rate" in row:
+            ev[row["step"]] = row["eval/success_rate"]
+        if row.get("kind") == "train" and "episode/return" in row:
+            tr[row["step"]] = row["episode/return"]
+    return {"eval": ev, "train": tr}
+
+
 def learning_curves(runs: list[dict[str, Any]], path: Path) -> Path | None:
-    """Eval success rate and training episode return vs env steps, per task, one line per agent."""
+    """Eval success rate and training episode return vs env steps, per task, one line per agent.
+    A run's curves are its "curves" (run_curves' shape) where it carries them, else read from its
+    path's metrics.jsonl."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -152,19 +177,10 @@ def learning_curves(runs: list[dict[str, Any]], path: Path) -> Path | None:
 
     series: dict[tuple[str, str], dict[str, list[dict[int, float]]]] = defaultdict(lambda: {"eval": [], "train": []})
     for r in runs:
-        mpath = Path(r["path"]) / "metrics.jsonl"
-        if not mpath.exists():
+        curves = r.get("curves") or run_curves(Path(r["path"]) / "metrics.jsonl")
+        if curves is None:
             continue
-        ev, tr = {}, {}
-        for line in mpath.read_text().splitlines():
-            try:
-                row = json.loads(line)
-            except ValueError:
-                continue
-            if row.get("kind") == "eval" and "eval/success_rate" in row:
-                ev[row["step"]] = row["eval/success_rate"]
-            if row.get("kind") == "train" and "episode/return" in row:
-                tr[row["step"]] = row["episode/return"]
+        ev, tr = curves["eval"], curves["train"]
         key = (r["task"], r["agent"])
         series[key]["eval"].append(ev)
         series[key]["train"].append(tr)
@@ -232,7 +248,7 @@ def build_tables(paths: list[str | Path], out: str | Path = "tables", paper: boo
     if other:
         ret, succ = _group(other, "return"), _group(other, "success_rate")
         keys = sorted(ret)
-        rows = [[a, t, _cell(_stats(ret[(a, t)])), _cell(_stats(succ[(a, t)])), str(len(ret[(a, t)]))]
+        rows = [[a, t, format_cell(_stats(ret[(a, t)])), format_cell(_stats(succ[(a, t)])), str(len(ret[(a, t)]))]
                 for a, t in keys]
         parts += ["Other tasks (not in the paper): episode return and success rate (mean ± std over seeds).", "",
                   "| agent | task | return | success (%) | runs |", "|---|---|---|---|---|"]
