@@ -9,16 +9,28 @@ size, the speed-up over one env, and whether the episodes came out the same as w
 (returns, lengths and how often each action was taken; they should be, whatever the batch:
 docs/design.md "Training and evaluation").
 
+It also splits each run's time per env step into its pieces (`PIECES`, timed by wrapping those
+functions for the run): the env (step, reset, render), the policy (of which the prior's decode
+o_hat_t that CPP's epsilon_o needs), the U-Net maps, CPP's cognition (commit and reset; observe, of
+which the episodic memory's cosine gemv) and building each episode's evaluators (CPP: copying the
+run's episodic memory); the rest is the loop itself. An untrained run's episodic memory is empty;
+`--memory-fill 1` fills it to its capacity first (unit random features), the state of a trained
+run's memory, whose gemv is then part of every step.
+
     MUJOCO_GL=egl python benchmarks/eval_speed.py --agents dreamerv3 cpp --out benchmarks/results/eval_speed
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import importlib
+import os
 import subprocess
 import sys
 import tempfile
 import time
+from collections import defaultdict
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -34,7 +46,68 @@ def make_run(agent: str, task: str, preset: str, limit: int, logdir: Path) -> No
     subprocess.run(cmd, check=True, capture_output=True)
 
 
-def time_eval(logdir: Path, episodes: int, parallel: int) -> dict:
+# The timed pieces: name -> (module, "Class.method" or "function"). A sub-piece ("of which")
+# names its parent after a "/"; the top-level pieces do not nest, so the rest is the loop's own.
+PIECES = {
+    "env": ("cpp_mujoco.envs.forage_env", "ForageEnv.step"),
+    "env reset": ("cpp_mujoco.envs.forage_env", "ForageEnv.reset"),
+    "policy": ("cpp_mujoco.agent.agent", "Agent.policy"),
+    "policy/prior decode": ("cpp_mujoco.agent.agent", "Agent._decode_feat"),
+    "U-Net maps": ("cpp_mujoco.ls_imagine.observer", "AffordanceEval.maps"),
+    "cognition commit": ("cpp_mujoco.cpp.observer", "_begin_step"),
+    "cognition observe": ("cpp_mujoco.cpp.observer", "_observe"),
+    "cognition observe/memory gemv": ("cpp_mujoco.cpp.memory", "EpisodicMemory.cosines_all"),
+    "evaluators built": ("cpp_mujoco.training.episodes", "PerEpisode._fresh"),
+}
+
+
+@contextlib.contextmanager
+def timed_pieces():
+    """Seconds spent in each of PIECES while the block runs (a dict filled as it goes)."""
+    seconds: dict[str, float] = defaultdict(float)
+    restore = []
+    for name, (module, attr) in PIECES.items():
+        owner = importlib.import_module(module)
+        *cls, fn = attr.split(".")
+        if cls:
+            owner = getattr(owner, cls[0])
+        original = owner.__dict__[fn]
+
+        def timed(*args, _f=original, _name=name, **kwargs):
+            start = time.perf_counter()
+            try:
+                return _f(*args, **kwargs)
+            finally:
+                seconds[_name] += time.perf_counter() - start
+
+        setattr(owner, fn, timed)
+        restore.append((owner, fn, original))
+    try:
+        yield seconds
+    finally:
+        for owner, fn, original in restore:
+            setattr(owner, fn, original)
+
+
+def fill_memory(observers, fraction: float) -> int:
+    """Fill the run's episodic memory (CPP's observer) to `fraction` of its capacity with unit
+    random features above any surprise threshold; returns its size (0 for agents without one)."""
+    import numpy as np
+
+    cog = next((o.cog for o in observers if hasattr(o, "cog")), None)
+    if cog is None:
+        return 0
+    rng = np.random.default_rng(0)
+    for mem in {id(m.episodic): m.episodic for m in cog.memory}.values():
+        while mem.size < int(fraction * mem.capacity):
+            f = rng.standard_normal(mem.feature_dim).astype(np.float32)
+            mem.insert(f / np.linalg.norm(f), np.eye(mem.action_dim, dtype=np.float32)[mem.size % mem.action_dim],
+                       float(rng.random()), 2.0 + float(rng.random()), mem.size % 3, owner=0, episode=1,
+                       step=mem.size)
+    return cog.memory[0].episodic.size
+
+
+def time_eval(logdir: Path, episodes: int, parallel: int, memory_fill: float = 0.0) -> dict:
     import torch
 
     from cpp_mujoco.evaluation.evaluate import load_run_agent
@@ -43,16 +116,21 @@ def time_eval(logdir: Path, episodes: int, parallel: int) -> dict:
 
     torch.set_num_threads(1)
     cfg, built, _, _ = load_run_agent(logdir)
+    memory = fill_memory(built.observers, memory_fill)
     envs = [make_task_env(cfg) for _ in range(parallel)]   # built before the clock starts, as training keeps them
     torch.manual_seed(0)
-    start = time.perf_counter()
-    results = run_episodes(built.agent, lambda: make_task_env(cfg), eval_seeds(episodes), mode="mode",
-                           observers=built.observers, envs=envs)
-    seconds = time.perf_counter() - start
+    with timed_pieces() as pieces:
+        start = time.perf_counter()
+        results = run_episodes(built.agent, lambda: make_task_env(cfg), eval_seeds(episodes), mode="mode",
+                               observers=built.observers, envs=envs)
+        seconds = time.perf_counter() - start
     for env in envs:
         env.close()
     steps = sum(r["steps"] for r in results)
-    return {"parallel": parallel, "env_steps": steps, "seconds": seconds, "env_steps_per_s": steps / seconds,
+    ms = {k: 1000 * v / steps for k, v in pieces.items()}
+    ms["rest"] = 1000 * seconds / steps - sum(v for k, v in ms.items() if "/" not in k)
+    return {"parallel": parallel, "memory_size": memory, "env_steps": steps, "seconds": seconds,
+            "env_steps_per_s": steps / seconds, "ms_per_step": ms,
             "returns": [r["return"] for r in results], "lengths": [r["steps"] for r in results],
             "actions": [r.get("actions") for r in results]}
 
@@ -60,20 +138,35 @@ def time_eval(logdir: Path, episodes: int, parallel: int) -> dict:
 def markdown(report: dict) -> str:
     a = report["args"]
     lines = ["# Evaluation throughput", "", f"Command: `{report['command']}`", "",
-             f"Machine: {report['cpu']}, one torch thread. {a['task']}, `{a['preset']}` recipe, untrained networks, "
+             f"Machine: {report['cpu']}, one torch thread; load average {report['load'][0]:.1f} before, "
+             f"{report['load'][1]:.1f} after. {a['task']}, `{a['preset']}` recipe, untrained networks, "
              f"{a['episodes']} held-out episodes of at most {a['limit']} steps, played by the actor's mode with "
-             "N envs batched. Same episodes: the per-episode returns, lengths and action counts equal those of "
+             "N envs batched. Memory: the episodic memory's entries at the start of each episode (a trained "
+             "run's is full). Same episodes: the per-episode returns, lengths and action counts equal those of "
              "N = 1.", "",
-             "| agent | N envs | env steps | seconds | env steps/s | vs N = 1 | same episodes |",
-             "|---|---:|---:|---:|---:|---:|---|"]
-    for agent, rows in report["runs"].items():
+             "| agent | memory | N envs | env steps | seconds | env steps/s | vs N = 1 | same episodes |",
+             "|---|---:|---:|---:|---:|---:|---:|---|"]
+    for name, rows in report["runs"].items():
         one = rows[0]
         for r in rows:
             same = (r["lengths"] == one["lengths"] and r["actions"] == one["actions"]
                     and all(abs(x - y) < 1e-3 for x, y in zip(r["returns"], one["returns"])))
-            lines.append(f"| {agent} | {r['parallel']} | {r['env_steps']} | {r['seconds']:.1f} | "
-                         f"{r['env_steps_per_s']:.1f} | {r['env_steps_per_s'] / one['env_steps_per_s']:.2f}x | "
-                         f"{'yes' if same else 'no'} |")
+            lines.append(f"| {name.split('@')[0]} | {r['memory_size']} | {r['parallel']} | {r['env_steps']} | "
+                         f"{r['seconds']:.1f} | {r['env_steps_per_s']:.1f} | "
+                         f"{r['env_steps_per_s'] / one['env_steps_per_s']:.2f}x | {'yes' if same else 'no'} |")
+    pieces = list(PIECES) + ["rest"]
+    lines += ["", "Where a step goes, ms per env step (an \"of which\" column is part of the column before it; "
+              "the rest is the loop itself):", "",
+              "| agent | memory | N envs | total | " + " | ".join(p.split("/")[-1] if "/" not in p
+                                                                else f"of which {p.split('/')[-1]}"
+                                                                for p in pieces) + " |",
+              "|---|---:|---:|---:|" + "---:|" * len(pieces)]
+    for name, rows in report["runs"].items():
+        for r in rows:
+            ms = r["ms_per_step"]
+            lines.append(f"| {name.split('@')[0]} | {r['memory_size']} | {r['parallel']} | "
+                         f"{1000 / r['env_steps_per_s']:.2f} | " + " | ".join(f"{ms.get(p, 0.0):.2f}" for p in pieces)
+                         + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -85,18 +178,28 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--episodes", type=int, default=8)
     p.add_argument("--limit", type=int, default=200, help="episode step limit (env.max_episode_steps)")
     p.add_argument("--parallel", nargs="+", type=int, default=[1, 4, 8])
+    p.add_argument("--memory-fill", nargs="+", type=float, default=[0.0],
+                   help="fill CPP's episodic memory to these fractions of its capacity, one set of runs each "
+                        "(0: as the untrained run left it, empty)")
     p.add_argument("--out", default=None, help="write OUT.json and OUT.md")
     args = p.parse_args(argv)
     if args.parallel[0] != 1:
         p.error("--parallel must start with 1: the speed-ups are against one env")
+    if not all(0.0 <= f <= 1.0 for f in args.memory_fill):
+        p.error("--memory-fill takes fractions of the capacity, in [0, 1]")
     runs = {}
+    load = os.getloadavg()[0]
     with tempfile.TemporaryDirectory(prefix="eval_speed-") as tmp:
         for agent in args.agents:
             logdir = Path(tmp) / agent
             make_run(agent, args.task, args.preset, args.limit, logdir)
-            runs[agent] = [time_eval(logdir, args.episodes, n) for n in args.parallel]
-            print(agent, [round(r["env_steps_per_s"], 1) for r in runs[agent]], flush=True)
-    report = {"command": command_line("eval_speed.py", argv), "cpu": cpu_name(), "args": vars(args), "runs": runs}
+            # Agents without an episodic memory play once: the fill does not concern them.
+            for fill in args.memory_fill if agent.startswith("cpp") else args.memory_fill[:1]:
+                name = f"{agent}@{fill:g}"
+                runs[name] = [time_eval(logdir, args.episodes, n, fill) for n in args.parallel]
+                print(name, [round(r["env_steps_per_s"], 1) for r in runs[name]], flush=True)
+    report = {"command": command_line("eval_speed.py", argv), "cpu": cpu_name(), "args": vars(args),
+              "load": [load, os.getloadavg()[0]], "runs": runs}
     write_report(args.out, report, markdown(report))
 
 
