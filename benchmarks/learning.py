@@ -129,10 +129,6 @@ def run_sweep(jobs: list[Job], address: str | None, cpus_per_job: float, num_cpu
         os.environ.setdefault("RAY_worker_niceness", "0")
         ray.init(num_cpus=num_cpus, include_dashboard=False, log_to_driver=False)
     try:
-        # Benchmark scripts imported by name (this one, from campaign.py; a `work` of another
-        # script) are sent by value: the workers cannot import benchmarks/*.py.
-        for module in {__name__, work.__module__} - {"__main__"}:
-            ray.cloudpickle.register_pickle_by_value(sys.modules[module])
         remote = ray.remote(num_cpus=cpus_per_job, max_retries=1, retry_exceptions=True)(work)
         pending = {remote.remote(job, threads): job for job in jobs}
         results = []
