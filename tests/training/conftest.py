@@ -15,6 +15,15 @@ def tiny_run(tmp_path_factory):
     return logdir, result
 
 
+@pytest.fixture(scope="session")
+def tiny_intrinsic_run(tmp_path_factory):
+    """The tiny run with LS-Imagine's intrinsic reward (`--configs intrinsic`): an intrinsic head."""
+    logdir = tmp_path_factory.mktemp("runs") / "HarvestLog-v0-dreamerv3-intrinsic-0"
+    result = cli(train_args(logdir, extra=["--configs", "intrinsic"]))
+    assert result.returncode == 0, result.stdout + result.stderr
+    return logdir, result
+
+
 @pytest.fixture
 def run_copy(tiny_run, tmp_path):
     """A private copy of the tiny run that a test may damage."""

@@ -21,10 +21,12 @@ def test_cut_summary_splits_on_and_off_target_steps():
     assert none["on_target_steps"] == 0 and none["p_attack_on"] is None and none["cut_predicted_on"] is None
 
 
-def test_probe_drives_a_run_with_every_driver_and_writes_both_tables(tiny_run, tmp_path):
+def test_probe_drives_a_run_with_every_driver_and_writes_both_tables(tiny_run, tiny_intrinsic_run, tmp_path):
     probe = load_benchmark("reward_head_probe")
+    with pytest.raises(SystemExit, match="no intrinsic-reward head"):     # plain DreamerV3
+        probe.main(["--checkpoint", str(tiny_run[0]), "--episodes", "1", "--max-steps", "5"])
     out = tmp_path / "probe"
-    probe.main(["--checkpoint", str(tiny_run[0]), "--episodes", "1", "--max-steps", "30",
+    probe.main(["--checkpoint", str(tiny_intrinsic_run[0]), "--episodes", "1", "--max-steps", "30",
                 "--drivers", "actor", "random", "oracle", "--out", str(out)])
     report = json.loads(out.with_suffix(".json").read_text())
     assert set(report["summary"]) == {"actor (mode)", "uniform random actions", "oracle"}

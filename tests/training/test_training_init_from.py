@@ -62,12 +62,13 @@ def test_init_replay_also_starts_with_the_source_replay(tiny_run, tmp_path):
     with pytest.raises(IncompatibleConfig, match="holds no replay; nothing was loaded"):
         trainer(tmp_path / "b", "--set", f"run.init_from={bare}", "--set", "run.init_replay=true").setup()
     # Another intrinsic reward is recomputed from the replay's affordance maps
-    # (tests/training/test_training_relabel.py); a dreamerv3 replay has none, so the run does not start.
-    with pytest.raises(IncompatibleConfig, match="intrinsic_sigma.*no affordance maps"):
+    # (tests/training/test_training_relabel.py, which also refuses a replay without maps); plain
+    # DreamerV3 has no intrinsic reward to change.
+    with pytest.raises(ValueError, match="this dreamerv3 run has none"):
         trainer(tmp_path / "c", "--set", f"run.init_from={source}", "--set", "run.init_replay=true",
-                "--set", "replay.capacity=2000", "--set", "ls_imagine.intrinsic_sigma=0.2").setup()
+                "--set", "replay.capacity=2000", "--set", "ls_imagine.intrinsic_sigma=0.2")
     with pytest.raises(ValueError, match="intrinsic_sigma must be > 0"):
-        trainer(tmp_path / "d", "--set", "ls_imagine.intrinsic_sigma=0")
+        trainer(tmp_path / "d", "--configs", "intrinsic", "--set", "ls_imagine.intrinsic_sigma=0")
 
 
 def test_init_from_refuses_another_agent_or_config_and_a_missing_checkpoint(tiny_run, tmp_path):

@@ -2,7 +2,7 @@
 
 The check: two live observers that differ only in the intrinsic reward write two replays of the
 same episodes; relabelling the first with the second's settings gives the second's intrinsic
-rewards and long-term returns G, and keeps everything else.
+rewards (of the frames and of the zoomed frames) and long-term returns G, and keeps everything else.
 """
 
 import numpy as np
@@ -86,7 +86,9 @@ def test_relabel_gives_the_new_runs_intrinsic_reward_and_long_returns(old, new, 
     assert got["intrinsic"][0] == 0.0
     np.testing.assert_allclose(got["intrinsic"][start:], wanted["intrinsic"][start:], atol=1e-6)
     np.testing.assert_allclose(got["long_return"][start:], wanted["long_return"][start:], atol=1e-6)
-    for k in got.keys() - {"intrinsic", "long_return"}:
+    np.testing.assert_allclose(got["zoom_intrinsic"][start:], wanted["zoom_intrinsic"][start:], atol=1e-6)
+    assert (got["zoom_intrinsic"] != 0).any()
+    for k in got.keys() - {"intrinsic", "long_return", "zoom_intrinsic"}:
         np.testing.assert_array_equal(got[k], kept[k], err_msg=k)   # jumps, Delta, maps: unchanged
 
 def test_relabel_leaves_a_replay_of_the_same_intrinsic_reward_alone_and_refuses_one_without_maps():
