@@ -59,12 +59,13 @@ class ForageEnv(gym.Env):
     analysis only) and ``hit`` (block under the crosshair within reach, or "none").
 
     ``level`` picks one of the task's named levels (:data:`~cpp_mujoco.envs.spec.LEVELS`, as
-    Procgen's ``distribution_mode``): ``easy`` (the nearest target 2-4.4 m away at spawn, short
-    episodes), ``medium`` (4.4-10 m, longer ones) or ``hard``, the task itself and the default. A
-    level sets the spawn rule and the episode limit; the numbers are in the task's YAML file, the
-    level's name is ``env.unwrapped.level`` and its limit ``env.unwrapped.max_episode_steps``
-    (docs/decisions.md "Levels: easy, medium, hard"). ``gymnasium.make(id, level=...)`` applies that
-    limit; an explicit ``max_episode_steps=`` replaces it.
+    Procgen's ``distribution_mode``): ``easy`` (the nearest target 2-4.4 m away at spawn) and
+    ``medium`` (4.4-10 m), both with shorter episodes than the task's, or ``hard``, the task
+    itself and the default. A level sets the spawn rule and the episode limit; the numbers are in
+    the task's YAML file, the level's name is ``env.unwrapped.level`` and its limit
+    ``env.unwrapped.max_episode_steps`` (docs/decisions.md "Levels: easy, medium, hard").
+    ``gymnasium.make(id, level=...)`` applies that limit; an explicit ``max_episode_steps=``
+    replaces it.
 
     ``spawn_distance=(min, max)`` replaces the spawn rule (metres from the forager to the nearest
     target at spawn; the level's, when one is given): an easier or harder variant of the same task,

@@ -14,6 +14,6 @@ world:
 target: {item: log, action: attack, block: log}
 spawn: {min_target_distance: 20.0, max_target_distance: 45.0}
 levels:  # easier variants (docs/decisions.md "Levels: easy, medium, hard"); hard is the task above
-  # easy has medium's limit: the oracle's aiming among near trunks is slow (5 % of episodes take 330-510 steps)
+  # easy has medium's limit: 7 % of the oracle's episodes take more than 250 steps
   easy: {spawn: {min_target_distance: 2.0, max_target_distance: 4.4}, max_episode_steps: 500}
   medium: {spawn: {min_target_distance: 4.4, max_target_distance: 10.0}, max_episode_steps: 500}

@@ -16,5 +16,6 @@ inventory: {bucket: 1}
 target: {item: water_bucket, action: use, block: water, requires: bucket, consumes: bucket}
 spawn: {min_target_distance: 20.0, max_target_distance: 50.0}
 levels:  # easier variants (docs/decisions.md "Levels: easy, medium, hard"); hard is the task above
-  easy: {spawn: {min_target_distance: 2.0, max_target_distance: 4.4}, max_episode_steps: 250}
+  # easy has medium's limit: 4.5 % of the oracle's episodes take more than 250 steps
+  easy: {spawn: {min_target_distance: 2.0, max_target_distance: 4.4}, max_episode_steps: 500}
   medium: {spawn: {min_target_distance: 4.4, max_target_distance: 10.0}, max_episode_steps: 500}
