@@ -74,13 +74,13 @@ def step_record(obs: dict, action: int, reward: float, first: bool, terminal: bo
     return out
 
 
-def build_variant(agent_name: str, task: str, weights: dict):
-    """The variant as the CLI builds it, with the trained run's networks."""
+def build_variant(agent_name: str, task: str, weights: dict | None, recipe: str = "cpu"):
+    """The variant as the CLI builds it (`recipe`), with the trained run's networks (None: untrained)."""
     from cpp_mujoco.training.agents import build
     from cpp_mujoco.training.config import resolve
     from cpp_mujoco.training.envs import space_of
 
-    cfg = resolve({"run.agent": agent_name, "env.task": f"cpp_mujoco/{task}", "run.device": "cpu"}, ["cpu"])
+    cfg = resolve({"run.agent": agent_name, "env.task": f"cpp_mujoco/{task}", "run.device": "cpu"}, [recipe])
     obs_space, act_space = space_of(cfg)
     built = build(cfg, obs_space, act_space)
     if weights is not None:
@@ -89,31 +89,19 @@ def build_variant(agent_name: str, task: str, weights: dict):
     return cfg, built
 
 
-def rollout(task: str, agent, observer, label_observer, episodes: int, max_steps: int, seed0: int) -> dict:
-    """Seeded oracle episodes through `observer` (and LS-Imagine's `label_observer` on the same
-    frames); returns the per-step records and the stored stream."""
+def oracle_steps(task: str, episodes: int, max_steps: int, seed0: int):
+    """Seeded oracle episodes (seeds seed0..) of at most `max_steps` + 1 steps each, as the loop's step
+    records: yields (record, info) and then acts on the record the caller may have updated."""
     from cpp_mujoco.envs.oracles import POLICIES
 
     env = gym.make(f"cpp_mujoco/{task}")
-    keys = list(env.observation_space.spaces) + list(observer.policy_keys) + ["is_first"]
-    replay, ls_replay = StandInReplay(), StandInReplay()
-    rec = {k: [] for k in ("phase_gt", "phase", "theta")}
     for ep in range(episodes):
         seed = seed0 + ep
         obs, info = env.reset(seed=seed)
         pi = POLICIES["oracle"](env, seed=seed)
-        step, state = step_record(obs, 0, 0.0, True, False), None
+        step = step_record(obs, 0, 0.0, True, False)
         for t in range(max_steps + 1):
-            ls_step = dict(step)
-            step.update(observer.on_step(step, info))
-            ls_step.update(label_observer.on_step(ls_step, info))
-            _, state, agent_info = agent.policy({k: step[k] for k in keys}, state, mode="sample")
-            index = np.array([replay.add(step)])
-            observer.on_added(index, step, agent_info, replay)
-            label_observer.on_added(np.array([ls_replay.add(ls_step)]), ls_step, None, ls_replay)
-            rec["phase_gt"].append(PHASES.index(info["phase_gt"]))
-            rec["phase"].append(int(step["phase"][0]))
-            rec["theta"].append(float(step["theta"][0]))
+            yield step, info
             if t == max_steps or bool(step["is_terminal"][0]):
                 break
             action = int(pi(obs, info))
@@ -122,6 +110,29 @@ def rollout(task: str, agent, observer, label_observer, episodes: int, max_steps
             if trunc:
                 break
     env.close()
+
+
+def rollout(task: str, agent, observer, label_observer, episodes: int, max_steps: int, seed0: int) -> dict:
+    """Seeded oracle episodes through `observer` (and LS-Imagine's `label_observer` on the same
+    frames); returns the per-step records and the stored stream."""
+    keys = None
+    replay, ls_replay = StandInReplay(), StandInReplay()
+    rec = {k: [] for k in ("phase_gt", "phase", "theta")}
+    state = None
+    for step, info in oracle_steps(task, episodes, max_steps, seed0):
+        if keys is None:
+            keys = [k for k in step if k not in ("action", "reward", "is_terminal")] + list(observer.policy_keys)
+        if step["is_first"][0]:
+            state = None
+        ls_step = dict(step)
+        step.update(observer.on_step(step, info))
+        ls_step.update(label_observer.on_step(ls_step, info))
+        _, state, agent_info = agent.policy({k: step[k] for k in keys}, state, mode="sample")
+        observer.on_added(np.array([replay.add(step)]), step, agent_info, replay)
+        label_observer.on_added(np.array([ls_replay.add(ls_step)]), ls_step, None, ls_replay)
+        rec["phase_gt"].append(PHASES.index(info["phase_gt"]))
+        rec["phase"].append(int(step["phase"][0]))
+        rec["theta"].append(float(step["theta"][0]))
     return {"rec": {k: np.asarray(v) for k, v in rec.items()}, "stream": replay.stream(),
             "ls_jumps": int(ls_replay.stream()["jump"].sum())}
 

@@ -39,6 +39,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from cpp_ablations import oracle_steps  # noqa: E402
 from report import write_report  # noqa: E402
 
 import gymnasium as gym
@@ -346,14 +347,6 @@ class LabelReplay:
             self.delta[int(flat)] = float(value)
 
 
-def _step(obs: dict, action: int, reward: float, first: bool, terminal: bool) -> dict[str, np.ndarray]:
-    """The training loop's step record for one env (cpp_mujoco/training/driver.py)."""
-    out = {k: np.asarray(v)[None] for k, v in obs.items()}
-    out.update(action=np.array([action], np.int64), reward=np.array([reward], np.float32),
-               is_first=np.array([first]), is_terminal=np.array([terminal]))
-    return out
-
-
 def observer_rollout(run_cfg, agent, task: str, rules: dict, episodes: int, max_steps: int, seed0: int) -> dict:
     """Oracle episodes of `task` through the training loop's `CognitionObserver`, built from the run's
     config with `rules` (dotted section overrides) applied, with the run's trained `agent` acting
@@ -368,38 +361,28 @@ def observer_rollout(run_cfg, agent, task: str, rules: dict, episodes: int, max_
     observer = CognitionObserver(affordance_observer(cfg, env.observation_space, labels=True), 1, agent.embed_dim,
                                  int(env.action_space.n), cfg.cpp)
     keys = list(env.observation_space.spaces) + list(observer.policy_keys) + ["is_first"]
+    env.close()
     replay = LabelReplay()
     rec = {k: [] for k in ("episode", "phase_gt", "phase", "theta_base", "theta", "uncertainty", "trend",
                            "stagnation", "u_term", "decision", "jump")}
-    flat = 0
-    for ep in range(episodes):
-        seed = seed0 + ep
-        obs, info = env.reset(seed=seed)
-        pi = POLICIES["oracle"](env, seed=seed)
-        step, state = _step(obs, 0, 0.0, True, False), None
-        for t in range(max_steps + 1):
-            step.update(observer.on_step(step, info))
-            _, state, agent_info = agent.policy({k: step[k] for k in keys}, state, mode="sample")
-            observer.on_added(np.array([flat]), step, agent_info, replay)
-            reg, pc = observer.cog.regulator[0], observer.cog.phase[0]
-            rec["episode"].append(ep)
-            rec["phase_gt"].append(PHASES.index(info["phase_gt"]))
-            rec["phase"].append(pc.phase)
-            rec["theta_base"].append(pc.theta_base)
-            for k in ("theta", "uncertainty", "trend", "stagnation", "u_term"):
-                rec[k].append(float(getattr(reg, k)))
-            rec["decision"].append(float(step["cpp_jump"][0]))
-            rec["jump"].append(float(step["jump"][0]))
-            flat += 1
-            if t == max_steps or bool(step["is_terminal"][0]):
-                break
-            action = int(pi(obs, info))
-            obs, reward, term, trunc, info = env.step(action)
-            step = _step(obs, action, float(reward), False, bool(term))
-            if trunc:
-                break
+    flat, ep, state = 0, -1, None
+    for step, info in oracle_steps(task, episodes, max_steps, seed0):
+        if step["is_first"][0]:
+            ep, state = ep + 1, None
+        step.update(observer.on_step(step, info))
+        _, state, agent_info = agent.policy({k: step[k] for k in keys}, state, mode="sample")
+        observer.on_added(np.array([flat]), step, agent_info, replay)
+        reg, pc = observer.cog.regulator[0], observer.cog.phase[0]
+        rec["episode"].append(ep)
+        rec["phase_gt"].append(PHASES.index(info["phase_gt"]))
+        rec["phase"].append(pc.phase)
+        rec["theta_base"].append(pc.theta_base)
+        for k in ("theta", "uncertainty", "trend", "stagnation", "u_term"):
+            rec[k].append(float(getattr(reg, k)))
+        rec["decision"].append(float(step["cpp_jump"][0]))
+        rec["jump"].append(float(step["jump"][0]))
+        flat += 1
     pending = len(observer.aff.pipe.labelers[0].pending)   # jumps of the last episode still open
-    env.close()
     labels = observer.metrics()
     return {"rec": {k: np.asarray(v) for k, v in rec.items()}, "reached_delta": np.asarray(sorted(
         replay.delta.values())), "labels": {"jumps": int(np.sum(rec["jump"])), "reached": int(labels["affordance/resolved"]),
