@@ -6,6 +6,7 @@ import copy
 import dataclasses
 
 import gymnasium as gym
+import ls_batches
 import numpy as np
 import pytest
 import torch
@@ -15,7 +16,6 @@ from cpp_mujoco.cpp import CPP_AGENTS, CognitionConfig
 from cpp_mujoco.cpp.agent import THETA_KEY, CPPAgent
 from cpp_mujoco.cpp.agent import make_cpp_agent as make_agent
 from cpp_mujoco.cpp.memory import context_dim
-from cpp_mujoco.ls_imagine.long_term import affordance_channel
 
 SIZE, B, T, A = 16, 2, 8, 12
 
@@ -35,22 +35,9 @@ def agent() -> CPPAgent:
 
 
 def batch(agent, seed: int = 0, scale: float | None = None) -> dict[str, np.ndarray]:
-    rng = np.random.default_rng(seed)
-    img = lambda c: rng.integers(0, 256, (B, T, SIZE, SIZE, c), dtype=np.uint8)  # noqa: E731
-    jump = (rng.random((B, T)) < 0.3).astype(np.float32)
-    out = {"rgb": img(3), "affordance": affordance_channel(rng.random((B, T, SIZE, SIZE))),
-           "zoom_rgb": img(3), "zoom_affordance": img(1),
-           "action": rng.integers(0, A, (B, T)), "reward": rng.random((B, T)).astype(np.float32),
-           "is_first": np.zeros((B, T), bool), "is_terminal": np.zeros((B, T), bool),
-           "jump": jump, "jump_mask": np.ones((B, T), np.float32), "zoom_mask": jump.copy(),
-           "long_mask": jump.copy(), "zoom_intrinsic": np.zeros((B, T), np.float32),
-           "delta": rng.integers(1, 20, (B, T)).astype(np.float32),
-           "long_return": rng.random((B, T)).astype(np.float32),
-           "intrinsic": 0.01 * rng.random((B, T)).astype(np.float32),
-           "wm_cond": np.eye(3, dtype=np.float32)[rng.integers(0, 3, (B, T))],
-           "ac_cond": rng.random((B, T, agent.config.behavior.cond_dim)).astype(np.float32),
-           THETA_KEY: rng.uniform(0.25, 0.8, (B, T)).astype(np.float32)}
-    out["is_first"][:, 0] = True
+    out = ls_batches.ls_batch(B, T, SIZE, A, seed, jump_rate=0.3, wm_cond=3, ac_cond=agent.config.behavior.cond_dim,
+                              inventory=0)
+    out[THETA_KEY] = np.random.default_rng(seed + 1).uniform(0.25, 0.8, (B, T)).astype(np.float32)
     if scale is not None:
         out["entropy_scale"] = np.full((B, T), scale, np.float32)
     return out

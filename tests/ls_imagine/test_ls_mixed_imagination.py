@@ -9,11 +9,12 @@ import dataclasses
 import gymnasium as gym
 import numpy as np
 import pytest
+import ls_batches
 import torch
 
 from cpp_mujoco.agent import preset
 from cpp_mujoco.ls_imagine.agent import VariantConfig, make_agent
-from cpp_mujoco.ls_imagine.long_term import ZoomedPosterior, affordance_channel
+from cpp_mujoco.ls_imagine.long_term import ZoomedPosterior
 from cpp_mujoco.ls_imagine.mixed_imagination import BATCH_START, BRANCH, ZOOMED_START, mixed_imagine
 
 SIZE, B, T, A, H = 16, 2, 8, 12, 5
@@ -33,22 +34,8 @@ def agent(one_torch_thread):
 
 
 def batch(seed: int = 0) -> dict[str, np.ndarray]:
-    rng = np.random.default_rng(seed)
-    img = lambda c: rng.integers(0, 256, (B, T, SIZE, SIZE, c), dtype=np.uint8)  # noqa: E731
-    jump = (rng.random((B, T)) < 0.4).astype(np.float32)
-    out = {"rgb": img(3), "affordance": affordance_channel(rng.random((B, T, SIZE, SIZE))),
-           "zoom_rgb": img(3), "zoom_affordance": img(1),
-           "action": rng.integers(0, A, (B, T)), "reward": rng.random((B, T)).astype(np.float32),
-           "is_first": np.zeros((B, T), bool), "is_terminal": np.zeros((B, T), bool),
-           "jump": jump, "jump_mask": np.ones((B, T), np.float32), "zoom_mask": jump.copy(),
-           "long_mask": jump.copy(), "delta": rng.integers(1, 20, (B, T)).astype(np.float32),
-           "long_return": rng.random((B, T)).astype(np.float32),
-           "intrinsic": 0.01 * rng.random((B, T)).astype(np.float32),
-           "zoom_intrinsic": 0.01 * rng.random((B, T)).astype(np.float32),
-           "wm_cond": np.eye(WM_COND, dtype=np.float32)[rng.integers(0, WM_COND, (B, T))],
-           "ac_cond": rng.random((B, T, AC_COND)).astype(np.float32),
-           "entropy_scale": rng.uniform(0.4, 1.6, (B, T)).astype(np.float32)}
-    out["is_first"][:, 0] = True
+    out = ls_batches.ls_batch(B, T, SIZE, A, seed, jump_rate=0.4, wm_cond=WM_COND, ac_cond=AC_COND, inventory=0)
+    out["entropy_scale"] = np.random.default_rng(seed + 1).uniform(0.4, 1.6, (B, T)).astype(np.float32)
     out["is_terminal"][0, 3] = out["is_terminal"][1, 6] = True  # c_0 = 0 there
     return out
 

@@ -5,12 +5,13 @@ import dataclasses
 import gymnasium as gym
 import numpy as np
 import pytest
+import ls_batches
 import torch
 
 from cpp_mujoco.agent import preset
 from cpp_mujoco.agent.rssm import Latent, kl_loss
 from cpp_mujoco.ls_imagine.agent import LSImagineAgent, VariantConfig, make_agent
-from cpp_mujoco.ls_imagine.long_term import LSImagineConfig, affordance_channel
+from cpp_mujoco.ls_imagine.long_term import LSImagineConfig
 from cpp_mujoco.ls_imagine.mixed_imagination import mixed_imagine
 
 SIZE, B, T, A = 16, 2, 8, 12
@@ -29,28 +30,7 @@ def config(**changes):
 
 
 def ls_batch(seed: int = 0, jump_rate: float = 0.5, wm_cond: int = 0, ac_cond: int = 0) -> dict[str, np.ndarray]:
-    rng = np.random.default_rng(seed)
-    img = lambda c: rng.integers(0, 256, (B, T, SIZE, SIZE, c), dtype=np.uint8)  # noqa: E731
-    jump = (rng.random((B, T)) < jump_rate).astype(np.float32)
-    # Zoomed rows: every jump plus some uncentred zooms; Δ and G resolved on about half of them.
-    zoom = np.maximum(jump, (rng.random((B, T)) < jump_rate / 2).astype(np.float32))
-    resolved = zoom * (rng.random((B, T)) < 0.5)
-    batch = {"rgb": img(3), "affordance": affordance_channel(rng.random((B, T, SIZE, SIZE))),
-             "zoom_rgb": img(3), "zoom_affordance": img(1), "inventory": rng.random((B, T, 4)).astype(np.float32),
-             "action": rng.integers(0, A, (B, T)), "reward": rng.random((B, T)).astype(np.float32),
-             "is_first": np.zeros((B, T), bool), "is_terminal": np.zeros((B, T), bool),
-             "jump": jump, "jump_mask": np.ones((B, T), np.float32), "zoom_mask": zoom,
-             "long_mask": resolved.astype(np.float32),
-             "delta": rng.integers(1, 20, (B, T)).astype(np.float32),
-             "long_return": rng.random((B, T)).astype(np.float32),
-             "intrinsic": 0.01 * rng.random((B, T)).astype(np.float32),
-             "zoom_intrinsic": 0.01 * zoom * rng.random((B, T)).astype(np.float32)}
-    batch["is_first"][:, 0] = True
-    if wm_cond:
-        batch["wm_cond"] = np.eye(wm_cond, dtype=np.float32)[rng.integers(0, wm_cond, (B, T))]
-    if ac_cond:
-        batch["ac_cond"] = rng.random((B, T, ac_cond)).astype(np.float32)
-    return batch
+    return ls_batches.ls_batch(B, T, SIZE, A, seed, jump_rate, wm_cond, ac_cond)
 
 
 @pytest.fixture(scope="module")

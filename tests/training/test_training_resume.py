@@ -6,7 +6,7 @@ import signal
 import time
 
 import numpy as np
-from training_helpers import cli, popen, train_args
+from training_helpers import cli, popen, signal_after, train_args
 
 from cpp_mujoco.training import checkpoint as ckpt
 
@@ -80,25 +80,11 @@ def test_sigint_writes_a_checkpoint_then_resume(tmp_path):
     stopped and exits 130; the same command resumes from there."""
     logdir = tmp_path / "run"
     args = train_args(logdir, steps=STEPS, extra=["--checkpoint-every", "0", "--eval-every", "0"])
-    proc = popen(args)
-    try:
-        deadline = time.time() + 240
-        while time.time() < deadline:   # wait for training updates (past prefill), no checkpoint yet
-            rows = (logdir / "metrics.jsonl").read_text().splitlines() if (logdir / "metrics.jsonl").exists() else []
-            if any(json.loads(r)["step"] >= 120 for r in rows if r.strip().endswith("}")):
-                break
-            assert proc.poll() is None, proc.stdout.read()
-            time.sleep(0.2)
-        else:
-            raise AssertionError("no training progress in time")
+    def no_checkpoint_yet():
         assert ckpt.latest(logdir / "checkpoints") is None
-        proc.send_signal(signal.SIGINT)
-        out, _ = proc.communicate(timeout=120)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-    assert proc.returncode == 130, out
+
+    rc, out = signal_after(args, logdir, signal.SIGINT, 120, before=no_checkpoint_yet)   # past prefill
+    assert rc == 130, out
     manifest, state, replay = ckpt.load(ckpt.latest(logdir / "checkpoints"))
     at = manifest["step"]
     assert f"interrupted: checkpoint written at env step {at}" in out

@@ -4,12 +4,10 @@ from that checkpoint. The handlers exist only while a run trains."""
 
 from __future__ import annotations
 
-import json
 import os
 import signal
-import time
 
-from training_helpers import cli, popen, train_args
+from training_helpers import cli, signal_after, train_args
 
 from cpp_mujoco.training import checkpoint as ckpt
 from cpp_mujoco.training.loop import Interrupt
@@ -32,24 +30,8 @@ def test_interrupt_handles_sigterm_only_inside_its_block():
 def test_sigterm_writes_a_checkpoint_then_resume(tmp_path):
     logdir = tmp_path / "run"
     args = train_args(logdir, steps=STEPS, extra=EXTRA)
-    proc = popen(args)
-    try:
-        deadline = time.time() + 240
-        while time.time() < deadline:   # past the first periodic checkpoint, logging training steps
-            rows = (logdir / "metrics.jsonl").read_text().splitlines() if (logdir / "metrics.jsonl").exists() else []
-            if any(json.loads(r)["step"] >= PERIODIC + 20 for r in rows if r.strip().endswith("}")):
-                break
-            assert proc.poll() is None, proc.stdout.read()
-            time.sleep(0.2)
-        else:
-            raise AssertionError("no training progress in time")
-        proc.send_signal(signal.SIGTERM)
-        out, _ = proc.communicate(timeout=120)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-    assert proc.returncode == 130, out
+    rc, out = signal_after(args, logdir, signal.SIGTERM, PERIODIC + 20)   # past the first periodic checkpoint
+    assert rc == 130, out
     latest = ckpt.latest(logdir / "checkpoints")
     manifest, state, replay = ckpt.load(latest)   # verifies the checkpoint's hashes
     at = manifest["step"]

@@ -35,6 +35,35 @@ def popen(args: list[str]) -> subprocess.Popen:
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
+def signal_after(args: list[str], logdir: Path, sig: int, step: int, before=None) -> tuple[int, str]:
+    """Start `cpp-mujoco ARGS`, wait until its metrics.jsonl has logged env step `step`, call
+    `before()` (a check of the run as it then is), send `sig`; returns (exit status, output)."""
+    import json
+    import time
+
+    proc = popen(args)
+    try:
+        deadline = time.time() + 240
+        metrics = logdir / "metrics.jsonl"
+        while time.time() < deadline:
+            rows = metrics.read_text().splitlines() if metrics.exists() else []
+            if any(json.loads(r)["step"] >= step for r in rows if r.strip().endswith("}")):
+                break
+            assert proc.poll() is None, proc.stdout.read()
+            time.sleep(0.2)
+        else:
+            raise AssertionError("no training progress in time")
+        if before is not None:
+            before()
+        proc.send_signal(sig)
+        out, _ = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    return proc.returncode, out
+
+
 def load_benchmark(name: str):
     """The module of `benchmarks/<name>.py` (benchmarks are scripts, not a package)."""
     spec = importlib.util.spec_from_file_location(f"benchmark_{name}", REPO / "benchmarks" / f"{name}.py")
