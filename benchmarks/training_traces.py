@@ -1,9 +1,11 @@
 """Training metrics of several runs side by side, from their metrics.jsonl (no training, no env).
 
     python benchmarks/training_traces.py \
-        --run paper/seed0=benchmarks/results/learning_zoom_s1_36k/runs/HarvestLog-v0-cpp-0 \
-        --run calibrated/seed0=benchmarks/results/learning_pacc/runs/HarvestLog-v0-cpp-0 \
-        --out benchmarks/results/learning_pacc/traces
+        --run paper/seed0=runs/HarvestLog-v0-cpp-0 --run calibrated/seed0=runs/calibrated-cpp-0 \
+        --out traces
+
+(The PACC comparison of docs/results.md read the run folders that commit 084f025 holds under
+benchmarks/results/learning_zoom_s1_36k/runs and benchmarks/results/learning_pacc/runs.)
 
 One panel per metric (the `kind: train` rows, logged every `log_every` env steps), one line per
 run, and the eval success rate as a last panel. Writes ``<out>.png`` and ``<out>.json`` (the
