@@ -50,7 +50,7 @@ def test_policies_prints_without_out_and_writes_with_it(checkout, tmp_path):
     result = run(checkout, "policies.py", *POLICIES)
     assert files(checkout) == before                       # nothing written, results/ included
     assert "| cpp_mujoco/HarvestLog-v0 | oracle | 1 | 100% |" in result.stdout
-    assert "Command: `python benchmarks/policies.py --episodes 1`" in result.stdout
+    assert f"Command: `MUJOCO_GL=egl python benchmarks/policies.py {' '.join(POLICIES)}`" in result.stdout
 
     out = tmp_path / "elsewhere" / "policies"
     run(checkout, "policies.py", *POLICIES, "--out", str(out))
@@ -58,7 +58,8 @@ def test_policies_prints_without_out_and_writes_with_it(checkout, tmp_path):
     rows = json.loads(out.with_suffix(".json").read_text())
     assert [(r["task"], r["policy"], r["success_rate"]) for r in rows] == [("cpp_mujoco/HarvestLog-v0", "oracle", 1.0)]
     # the committed file says how it was made, --out included
-    assert f"Command: `python benchmarks/policies.py --episodes 1 --out {out}`" in out.with_suffix(".md").read_text()
+    assert (f"Command: `MUJOCO_GL=egl python benchmarks/policies.py {' '.join(POLICIES)} --out {out}`"
+            in out.with_suffix(".md").read_text())
 
 
 def test_agent_params_prints_without_out_and_writes_into_the_out_folder(checkout, tmp_path):

@@ -15,8 +15,9 @@ def test_batched_episodes_equal_one_at_a_time(tmp_path, monkeypatch):
     eval_speed.main(["--preset", "debug", "--agents", "cpp", "--episodes", "3", "--limit", "12",
                      "--parallel", "1", "3", "--out", str(out)])
     report = json.loads(out.with_suffix(".json").read_text())
-    one, three = report["runs"]["cpp"]
+    one, three = report["runs"]["cpp@0"]   # CPP with the episodic memory the untrained run left
     assert (one["parallel"], three["parallel"]) == (1, 3)
     assert one["lengths"] == three["lengths"] == [12, 12, 12] and one["env_steps"] == 36
     assert max(abs(a - b) for a, b in zip(one["returns"], three["returns"])) < 1e-3
-    assert "| cpp | 3 | 36 |" in out.with_suffix(".md").read_text()
+    assert one["actions"] == three["actions"]
+    assert "| cpp | 0 | 3 | 36 |" in out.with_suffix(".md").read_text()
