@@ -80,7 +80,7 @@ def probe_batch(replay: Replay, length: int, uniform: int, seed: int) -> tuple[d
 @torch.no_grad()
 def read_heads(agent, batch: dict[str, np.ndarray], rewarded: np.ndarray) -> dict[str, float]:
     wm = agent.wm
-    data = wm.preprocess(agent._to_torch(batch))
+    data = wm.preprocess(agent.to_torch(batch))
     post = wm.rssm.observe(wm.encode(data), wm.action_input(data["action"]), data["is_first"], data.get("wm_cond"))[0]
     cond = data.get("wm_cond")
     reward = wm.head_dist("reward", wm.head_input("reward", post.feat(), cond)).mean.float().numpy()
@@ -114,7 +114,7 @@ def run_mode(checkpoint: Path, mode: str, args) -> tuple[list[dict], int]:
             print(mode, rows[-1], flush=True)
         if update == args.updates:
             break
-        agent.train_world_model(agent.wm.preprocess(agent._to_torch(replay.sample(acfg.batch_size))))
+        agent.train_world_model(agent.wm.preprocess(agent.to_torch(replay.sample(acfg.batch_size))))
     return rows, int((replay.data["reward"] != 0).sum())
 
 

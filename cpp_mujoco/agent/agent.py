@@ -161,7 +161,8 @@ class Agent:
         return torch.autocast(self.device.type, dtype=torch.bfloat16)
 
     # -- data ---------------------------------------------------------------------------------
-    def _to_torch(self, data: dict[str, Any]) -> dict[str, Tensor]:
+    def to_torch(self, data: dict[str, Any]) -> dict[str, Tensor]:
+        """A dict of arrays (a batch as `train` takes it, or a policy step) as tensors on the agent's device."""
         return {k: torch.as_tensor(v, device=self.device) for k, v in data.items()}
 
     def initial_state(self, batch: int, wm_cond: Tensor | None = None) -> PolicyState:
@@ -187,7 +188,7 @@ class Agent:
         info["prior_reward"] (B,), the extrinsic reward head's r̂_t (not the intrinsic head's:
         CPP compares it with the env's reward, Eqs. 19 and 23)."""
         assert mode in ("sample", "mode"), mode
-        data = self.wm.preprocess(self._to_torch(obs))
+        data = self.wm.preprocess(self.to_torch(obs))
         batch = data["is_first"].shape[0]
         wm_cond, ac_cond = data.get("wm_cond"), data.get("ac_cond")
         if state is None:
@@ -248,7 +249,7 @@ class Agent:
     # -- learning -----------------------------------------------------------------------------
     def train(self, batch: dict[str, Any]) -> dict[str, float]:
         """One update of world model, actor and critic on a batch (B, T, ...). Returns metrics."""
-        data = self.wm.preprocess(self._to_torch(batch))
+        data = self.wm.preprocess(self.to_torch(batch))
         post, metrics = self.train_world_model(data)
         metrics.update(self.train_behavior(post, data))
         return {k: float(v.detach()) for k, v in metrics.items()}

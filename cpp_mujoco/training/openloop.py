@@ -17,7 +17,7 @@ def open_loop(agent, batch: dict[str, np.ndarray], context: int = 5, key: str = 
     """(truth, prediction) images (N, T, H, W, C) in [0, 1]; the first `context` prediction
     frames are posterior reconstructions, the rest open-loop prior predictions."""
     wm = agent.wm
-    data = wm.preprocess(agent._to_torch(batch))
+    data = wm.preprocess(agent.to_torch(batch))
     action = wm.action_input(data["action"])
     cond = data.get("wm_cond")
     embed = wm.encode({k: v[:, :context] for k, v in data.items()})

@@ -151,7 +151,7 @@ def test_bfloat16_precision_keeps_parameters_and_outputs_float32():
     agent.load_state_dict(fp32.state_dict())  # precision is a runtime field, like the device
     batch = random_batch(rng, obs_space)
     with torch.no_grad():
-        data = agent.wm.preprocess(agent._to_torch(batch))
+        data = agent.wm.preprocess(agent.to_torch(batch))
         with agent.autocast():
             embed = agent.wm.encode(data)
             reward = agent.wm.head_dist("reward", embed.new_zeros(B, agent.wm.feat_dim))
@@ -238,7 +238,7 @@ def test_loss_mask_weights_are_self_normalised_importance_weights():
         torch.manual_seed(0)
         extra = {} if mask is None else {"loss_mask": np.repeat(np.asarray(mask, np.float32)[:, None], T, 1)}
         with torch.no_grad():
-            return agent.wm.loss(agent.wm.preprocess(agent._to_torch({**batch, **extra})))[2]
+            return agent.wm.loss(agent.wm.preprocess(agent.to_torch({**batch, **extra})))[2]
 
     plain, doubled, tilted = loss(None), loss([2.0] * B), loss([4.0] + [0.1] * (B - 1))
     for key in ("loss/reward", "loss/cont", "loss/recon", "loss/kl", "loss/world_model"):
@@ -260,7 +260,7 @@ def test_head_lr_scale_speeds_up_the_heads_only():
         agent = Agent(obs_space, act_space, dataclasses.replace(preset("debug"), head_lr_scale=scale))
         before = {k: v.clone() for k, v in agent.wm.named_parameters()}
         torch.manual_seed(1)
-        agent.train_world_model(agent.wm.preprocess(agent._to_torch(batch)))
+        agent.train_world_model(agent.wm.preprocess(agent.to_torch(batch)))
         return agent, {k: (v - before[k]).detach() for k, v in agent.wm.named_parameters()}
 
     plain, moved = step(1.0)

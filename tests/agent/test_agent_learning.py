@@ -26,13 +26,13 @@ def test_open_loop_video_prediction_beats_copy_last_frame():
     agent = Agent(video_space(32), gym.spaces.Discrete(1), fast_config(wm_lr=1e-3, ac_lr=0.0))
     rng = np.random.default_rng(0)
     for _ in range(300):
-        batch = agent.wm.preprocess(agent._to_torch(video_batch(bouncing_square_video(rng, 16, 16))))
+        batch = agent.wm.preprocess(agent.to_torch(video_batch(bouncing_square_video(rng, 16, 16))))
         agent.train_world_model(batch)
 
     context, horizon = 6, 8
     videos = bouncing_square_video(np.random.default_rng(123), 64, context + horizon)
     with torch.no_grad():
-        data = agent.wm.preprocess(agent._to_torch(video_batch(videos[:, :context])))
+        data = agent.wm.preprocess(agent.to_torch(video_batch(videos[:, :context])))
         post, _ = agent.wm.rssm.observe(agent.wm.encode(data), agent.wm.action_input(data["action"]), data["is_first"])
         start = post.map(lambda x: x[:, -1])
     imagined = agent.imagine(start, horizon)  # the only action is the dummy one: pure open loop

@@ -86,7 +86,7 @@ def test_wm_cond_reaches_prior_reward_heads_and_decoder(agent):
 
 
 def test_entropy_scale_multiplies_entropy_coefficient(agent):
-    data = agent.wm.preprocess(agent._to_torch(batch(agent, scale=2.0)))
+    data = agent.wm.preprocess(agent.to_torch(batch(agent, scale=2.0)))
     with torch.no_grad():
         _, post, _ = agent.wm.loss(data)
     torch.manual_seed(0)
@@ -111,7 +111,7 @@ def test_imagination_ignores_the_stored_theta(agent):
     from cpp_mujoco.cpp.observer import COG_FIELDS
 
     assert THETA_KEY in COG_FIELDS and agent.variant.ls.jump_threshold == 0.5
-    data = agent.wm.preprocess(agent._to_torch(batch(agent)))
+    data = agent.wm.preprocess(agent.to_torch(batch(agent)))
     with torch.no_grad():
         _, post, _ = agent.wm.loss(data)
     agent = copy.deepcopy(agent)

@@ -68,7 +68,7 @@ def forced_heads(agent, **changes):
 
 def posteriors(agent, seed: int = 0):
     """(preprocessed batch, posteriors (B, T)), as `train` hands them to imagination."""
-    data = agent.wm.preprocess(agent._to_torch(batch(seed)))
+    data = agent.wm.preprocess(agent.to_torch(batch(seed)))
     with torch.no_grad():
         _, post, _ = agent.wm.loss(data)
     return data, post

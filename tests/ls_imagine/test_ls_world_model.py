@@ -41,7 +41,7 @@ def agent() -> LSImagineAgent:
 def wm_grads(agent, batch):
     wm = agent.wm
     wm.zero_grad()
-    loss, _, metrics = wm.loss(wm.preprocess(agent._to_torch(batch)))
+    loss, _, metrics = wm.loss(wm.preprocess(agent.to_torch(batch)))
     loss.backward()
     return loss.detach(), {k: (torch.zeros_like(p) if p.grad is None else p.grad.clone())
                            for k, p in wm.named_parameters()}
@@ -89,7 +89,7 @@ def test_long_term_branch_on_zoomed_rows_equals_full_batch(agent):
     """The loss runs the long-term branch only on the zoomed rows; its KL (deterministic given the
     posterior features) must equal the zoom_mask mean of the branch run on every step."""
     wm = agent.wm
-    data = wm.preprocess(agent._to_torch(ls_batch(3, jump_rate=0.3)))
+    data = wm.preprocess(agent.to_torch(ls_batch(3, jump_rate=0.3)))
     assert 0 < float(data["zoom_mask"].sum()) < B * T
     with torch.no_grad():
         _, post, metrics = wm.loss(data)
@@ -109,7 +109,7 @@ def test_zoomed_row_weighs_like_an_ordinary_row(agent):
     The old rule added each long-term term's mean over the zoomed rows at full weight, so one zoomed
     row outweighed the whole batch."""
     wm = agent.wm
-    data = wm.preprocess(agent._to_torch(ls_batch(7, jump_rate=0.2)))
+    data = wm.preprocess(agent.to_torch(ls_batch(7, jump_rate=0.2)))
     unzoomed = dict(data, zoom_mask=torch.zeros_like(data["zoom_mask"]))
     torch.manual_seed(0)
     with torch.no_grad():
@@ -142,7 +142,7 @@ def test_long_term_loss_routes_to_jump_action(agent):
     """The long-term terms train the jump action's input weights; the short-term terms cannot."""
     wm = agent.wm
     column = wm.rssm.stoch_dim + wm.jump_action  # img_in's input is [z, one-hot action]
-    data = wm.preprocess(agent._to_torch(ls_batch(3)))
+    data = wm.preprocess(agent.to_torch(ls_batch(3)))
     wm.zero_grad()
     _, _, metrics = wm.loss(data)
     (metrics["loss/long_kl"] + metrics["loss/zoom_recon"]).backward()
@@ -169,7 +169,7 @@ def test_long_term_loss_routes_to_jump_action(agent):
 def test_long_term_prior_learns_zoomed_posterior():
     agent = make_agent("ls_imagine", space(False), gym.spaces.Discrete(A), config())
     wm = agent.wm
-    data = wm.preprocess(agent._to_torch(ls_batch(4, jump_rate=1.0)))
+    data = wm.preprocess(agent.to_torch(ls_batch(4, jump_rate=1.0)))
     with torch.no_grad():
         post, _ = wm.rssm.observe(wm.encode(data), wm.action_input(data["action"]), data["is_first"])
     feat = post.feat()
@@ -302,7 +302,7 @@ def test_zoomed_posterior_trains_the_heads_with_jump_target_zero():
             torch.nn.init.normal_(p, std=0.3)
     batch = ls_batch(2)
     batch["zoom_intrinsic"] = np.where(batch["zoom_mask"] > 0, 0.5, 0.0).astype(np.float32)  # far from "intrinsic"
-    data = wm.preprocess(agent._to_torch(batch))
+    data = wm.preprocess(agent.to_torch(batch))
     torch.manual_seed(0)
     with torch.no_grad():
         _, _, metrics = wm.loss(data)
