@@ -174,8 +174,8 @@ class LSImagineAgent(DreamerV3Agent):
         cont0 = data["cont"].reshape(n)[source].float()
         if ls.branch_sequences:
             rows, b_latent, b_action = branch_sequences(
-                self.wm, latent, lambda s, r: act(s, None if ac_cond is None else ac_cond[r]), horizon, wm_cond,
-                ls.jump_threshold, ls.jump_prob)
+                self.wm, latent, out["indicator"], lambda s, r: act(s, None if ac_cond is None else ac_cond[r]),
+                horizon, wm_cond, ls.jump_threshold, ls.jump_prob)
             if b_latent is not None:
                 y = rows.shape[0]
                 latent, action = cat_latents([latent, b_latent]), torch.cat([action, b_action])

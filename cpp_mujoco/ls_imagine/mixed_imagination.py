@@ -16,8 +16,8 @@ per-sample Python loops; every random draw comes from torch's global generator:
       s_{t+1} = prior step (s'_t if jump_t else s_t, a_t)     a jump = long-term transition + one ordinary step
       Δ_t = delta head([f_t, f'_t]) where jump_t, else 1;  G_t = long_return head([f_t, f'_t]) where jump_t, else 0
 
- 3. Branched sequences (`branch_sequences`, with `branch_sequences`; LS-Imagine's "data
-    augmentation"): per sequence, its state s_k of highest I over s_0..s_H; where jump_rule(I_k)
+ 3. Branched sequences (`branch_sequences`, switched by the config field of that name; LS-Imagine's
+    "data augmentation"): per sequence, its state s_k of highest I over s_0..s_H; where jump_rule(I_k)
     holds (a fresh draw), a branch starts there: the long-term transition s_k -> s'_k, one ordinary
     step, then H ordinary steps (no jumps). The Y branches join the batch as ordinary trajectories
     (Δ = 1, G = 0, no jump steps) with c_0 = 1 (LS-Imagine's trajectory weights start at 1) and
@@ -123,16 +123,17 @@ def mixed_imagine(wm, start: Latent, policy: Callable[[Latent], Tensor], horizon
     docstring, step 2): each step jumps where `decide_jump(P_jump, P_end, threshold, jump_prob)`.
 
     policy(s) -> one-hot env action (N, A). Returns states (N, H + 1) with s_0 = start, actions
-    (N, H, A), is_jump bool (N, H), delta (N, H), long_return (N, H) and the long-term states
-    s'_t (N, H) (equal to s_t where no jump)."""
-    states, actions, jumps, deltas, gs, longs = [start], [], [], [], [], []
+    (N, H, A), is_jump bool (N, H), the jump indicator I_t = P_jump (1 - P_end) of s_0..s_{H-1}
+    (N, H), delta (N, H), long_return (N, H) and the long-term states s'_t (N, H) (equal to s_t
+    where no jump)."""
+    states, actions, jumps, indicators, deltas, gs, longs = [start], [], [], [], [], [], []
     n = start.deter.shape[0]
     for _ in range(horizon):
         s = states[-1]
         feat = s.feat()
-        p_jump = wm.jump_prob(feat, cond)
-        p_end = 1.0 - wm.continue_prob(feat, cond)
-        jump = decide_jump(p_jump, p_end, threshold, jump_prob).reshape(n)
+        p_jump, cont = wm.jump_prob(feat, cond), wm.continue_prob(feat, cond)
+        jump = decide_jump(p_jump, 1.0 - cont, threshold, jump_prob).reshape(n)
+        indicator = (p_jump * cont).reshape(n)   # as `branch_sequences` ranks the states
         ones = torch.ones(n, device=feat.device)
         if bool(jump.any()):
             s_long = wm.long_step(s, cond)
@@ -146,18 +147,20 @@ def mixed_imagine(wm, start: Latent, policy: Callable[[Latent], Tensor], horizon
         states.append(wm.rssm.img_step(src, wm.pad_action(action), cond))
         actions.append(action)
         jumps.append(jump)
+        indicators.append(indicator)
         deltas.append(delta)
         gs.append(g)
         longs.append(src)
     return {"latent": Latent.stack(states), "action": torch.stack(actions, 1), "is_jump": torch.stack(jumps, 1),
-            "delta": torch.stack(deltas, 1), "long_return": torch.stack(gs, 1), "long_latent": Latent.stack(longs)}
+            "indicator": torch.stack(indicators, 1), "delta": torch.stack(deltas, 1), "long_return": torch.stack(gs, 1), "long_latent": Latent.stack(longs)}
 
 
-def branch_sequences(wm, latent: Latent, policy: Callable[[Latent, Tensor], Tensor], horizon: int,
-                     cond: Tensor | None = None, threshold: float = 0.5, jump_prob: float = 1.0
+def branch_sequences(wm, latent: Latent, indicator: Tensor, policy: Callable[[Latent, Tensor], Tensor],
+                     horizon: int, cond: Tensor | None = None, threshold: float = 0.5, jump_prob: float = 1.0
                      ) -> tuple[Tensor, Latent | None, Tensor | None]:
     """LS-Imagine's branched sequences (module docstring, step 3) from imagined sequences `latent`
-    (N, L, ...) with their wm conditioning `cond` (N, C) or None.
+    (N, L, ...) with their wm conditioning `cond` (N, C) or None; `indicator` (N, L - 1) is the
+    jump indicator `mixed_imagine` computed for all but the last state, which is computed here.
 
     Per sequence: k = argmax_k I_k over its L states (I = P_jump (1 - P_end)); it branches where
     `jump_rule(I_k, threshold, jump_prob)` holds. A branch is the long-term transition s_k -> s'_k,
@@ -166,10 +169,9 @@ def branch_sequences(wm, latent: Latent, policy: Callable[[Latent, Tensor], Tens
     branches' states (Y, horizon + 1, ...), actions (Y, horizon, A)); (empty rows, None, None) when
     no sequence branches."""
     n, length = latent.deter.shape[:2]
-    feat = latent.feat()
-    seq_cond = None if cond is None else cond[:, None].expand(-1, length, -1)
-    indicator = wm.jump_prob(feat, seq_cond) * wm.continue_prob(feat, seq_cond)
-    assert indicator.shape == (n, length), indicator.shape
+    assert indicator.shape == (n, length - 1), indicator.shape
+    last = latent.map(lambda x: x[:, -1]).feat()
+    indicator = torch.cat([indicator, (wm.jump_prob(last, cond) * wm.continue_prob(last, cond))[:, None]], 1)
     best, at = indicator.max(1)  # (N,): each sequence's highest indicator and its step
     rows = torch.nonzero(jump_rule(best, threshold, jump_prob)).squeeze(-1)
     if rows.numel() == 0:
