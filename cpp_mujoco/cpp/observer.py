@@ -62,8 +62,8 @@ from cpp_mujoco.cpp import CognitionBatch, CognitionConfig
 from cpp_mujoco.cpp.agent import THETA_KEY
 from cpp_mujoco.cpp.memory import context_dim, observation_rmse
 from cpp_mujoco.cpp.regulator import jump_flag
-from cpp_mujoco.ls_imagine.observer import MAPS_KEY
 from cpp_mujoco.envs.spec import PHASES
+from cpp_mujoco.ls_imagine.observer import MAPS_KEY
 
 PHASE_DIM = 3
 COG_FIELDS = ("phase", THETA_KEY, "uncertainty", "entropy_scale", "cpp_jump")
