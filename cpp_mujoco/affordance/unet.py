@@ -32,11 +32,15 @@ from torch.nn import functional as F
 @dataclass
 class UNetConfig:
     widths: tuple[int, ...] = (16, 24, 32, 48)
+    """Channels per U-Net level, from H/2 (the stem's output) down to H / 2^len(widths)."""
     n_tasks: int = 5
+    """Rows of the task embedding, one per entry of `cpp_mujoco.affordance.TASKS`."""
     embed_dim: int = 16
-    full_res: bool = False   # add the full-resolution refinement head (below)
+    """Size of the task embedding that FiLM-modulates every block."""
+    full_res: bool = False
+    """Add the full-resolution refinement head (module docstring)."""
     fine_width: int = 8
-
+    """Channels of the full-resolution refinement convs (with `full_res`)."""
 
 
 class _Block(nn.Module):

@@ -40,7 +40,9 @@ class MLPConfig:
     """A stack of `layers` x (Linear(units) -> LayerNorm -> SiLU)."""
 
     layers: int = 2
+    """Number of Linear -> LayerNorm -> SiLU blocks; 0 passes the input through unchanged."""
     units: int = 256
+    """Width of every block, and so the output width (when layers > 0)."""
 
 
 @dataclass(frozen=True)
@@ -49,8 +51,11 @@ class ConvConfig:
     stage: 64x64 with min_res 4 gives 4 stages with depth multipliers 1, 2, 4, 8."""
 
     depth: int = 16
+    """Channels of the first encoder stage; stage i has depth * 2^i (the decoder mirrors it)."""
     kernel: int = 4
+    """Kernel size of every stride-2 conv and transposed conv."""
     min_res: int = 4
+    """Resolution of the smallest feature map; the image size must be min_res * 2^k."""
 
 
 @dataclass(frozen=True)
@@ -58,15 +63,21 @@ class RSSMConfig:
     """Recurrent state-space model: GRU deter state + `stoch` categorical latents of `classes`."""
 
     deter: int = 512
+    """GRU deterministic state size."""
     hidden: int = 256
+    """Width of the hidden layer before the GRU and in the prior and posterior networks."""
     stoch: int = 32
+    """Number of categorical latent variables."""
     classes: int = 16
+    """Classes of each categorical latent."""
     unimix: float = 0.01
-    # World-model-only actions appended to the env's action one-hot (LS-Imagine's jump action).
+    """Uniform mixture weight of the prior and posterior categoricals (probabilities stay above
+    unimix / classes)."""
     extra_actions: int = 0
-    # Size of a conditioning vector (batch key "wm_cond") that enters the prior, the decoder and
-    # heads marked `conditioned` (CPP's phase one-hot). 0 disables it.
+    """World-model-only actions appended to the env's action one-hot (LS-Imagine's jump action)."""
     cond_dim: int = 0
+    """Size of a conditioning vector (batch key "wm_cond") that enters the prior, the decoder and
+    heads marked `conditioned` (CPP's phase one-hot). 0 disables it."""
 
 
 @dataclass(frozen=True)
@@ -79,33 +90,56 @@ class HeadConfig:
     extension feed e.g. [f_t, f'_t] by overriding `WorldModel.head_inputs`)."""
 
     name: str
+    """Unique head name; its loss is logged as "loss/<name>" (a "cont" head is required)."""
     dist: HeadDist
+    """Output distribution: two-hot over the world model's `bins`, Bernoulli, or (symlog) MSE."""
     target: str
+    """Batch key of the value the head predicts."""
     mlp: MLPConfig = MLPConfig()
+    """Hidden layers before the linear output layer."""
     out_dim: int = 1
+    """Output size of the MSE distributions (two-hot uses `bins`, Bernoulli 1)."""
     scale: float = 1.0
+    """Weight of this head's loss in the world-model loss."""
     mask: str | None = None
+    """Batch key of a per-step weight of this head's loss, multiplied with "loss_mask"; None: none."""
     imagined_reward: bool = False
+    """Add this head's mean to the reward used in imagination."""
     conditioned: bool = False
+    """Append the conditioning vector (`RSSMConfig.cond_dim`) to the head's input."""
     input_features: int = 1
+    """How many model features are concatenated as input."""
     zero_init: bool = False
+    """Zero-initialise the output layer, so that first predictions are 0."""
 
 
 @dataclass(frozen=True)
 class WorldModelConfig:
     encoder_cnn: ConvConfig = ConvConfig()
+    """CNN that encodes the image observations."""
     encoder_mlp: MLPConfig = MLPConfig()
+    """MLP that encodes the concatenated vector observations."""
     decoder_cnn: ConvConfig = ConvConfig()
+    """Transposed CNN that reconstructs the image observations."""
     decoder_mlp: MLPConfig = MLPConfig()
+    """MLP that reconstructs the vector observations."""
     rssm: RSSMConfig = RSSMConfig()
+    """The recurrent state-space model."""
     heads: tuple[HeadConfig, ...] = ()
+    """Prediction heads on the model features (`default_heads`: reward and continue)."""
     symlog_inputs: bool = True
-    bins: int = 255  # two-hot bins, equally spaced in symlog space on [-20, 20]
+    """Squash vector observations with symlog before the encoder MLP."""
+    bins: int = 255
+    """Two-hot bins, equally spaced in symlog space on [-20, 20] (heads and critic)."""
     recon_scale: float = 1.0
-    # KL balancing (DreamerV3): dyn trains the prior towards the posterior, rep the reverse.
+    """Weight of the reconstruction loss."""
     dyn_scale: float = 0.5
+    """KL balancing (DreamerV3): weight of the dynamics term, which trains the prior towards the
+    posterior."""
     rep_scale: float = 0.1
+    """KL balancing: weight of the representation term, which trains the posterior towards the prior."""
     free_nats: float = 1.0
+    """Free bits: each KL term is clipped below at this value."""
 
 
 @dataclass(frozen=True)
@@ -113,58 +147,89 @@ class BehaviorConfig:
     """Actor-critic learned in imagination."""
 
     actor: MLPConfig = MLPConfig()
+    """Hidden layers of the actor."""
     critic: MLPConfig = MLPConfig()
+    """Hidden layers of the two-hot critic (and of its slow copy)."""
     horizon: int = 15
+    """Imagination horizon H: imagined steps from each start state."""
     gamma: float = 0.997
+    """Discount factor; the per-step discount is gamma times the predicted continue probability."""
     lam: float = 0.95
+    """lambda of the TD(lambda) return."""
     entropy: float = 3e-4
-    actor_unimix: float = 0.01   # discrete actions
-    actor_min_std: float = 0.1   # continuous actions: the std range of the BoundedNormal actor
+    """Entropy coefficient eta of the actor loss."""
+    actor_unimix: float = 0.01
+    """Discrete actions: uniform mixture weight of the actor's categorical."""
+    actor_min_std: float = 0.1
+    """Continuous actions: the lower end of the std range of the BoundedNormal actor."""
     actor_max_std: float = 1.0
-    # Return normaliser: EMA of the 5th and 95th return percentiles, scale = max(1, high - low).
+    """Continuous actions: the upper end of the std range of the BoundedNormal actor."""
     return_low: float = 0.05
+    """Return normaliser (EMA of the 5th and 95th return percentiles, scale = max(1, high - low)):
+    the low percentile, as a fraction."""
     return_high: float = 0.95
+    """Return normaliser: the high percentile, as a fraction."""
     return_rate: float = 0.01
+    """Return normaliser: EMA rate of the percentiles."""
     return_max_scale: float = 1.0
-    # Slow critic: EMA of the critic weights, used as a regression target for the critic.
+    """Return normaliser: the floor of the scale (the 1 in max(1, high - low)), so that small
+    returns are never amplified."""
     slow_critic_rate: float = 0.02
+    """Slow critic (an EMA of the critic weights, used as a regression target for the critic): the
+    EMA rate."""
     slow_critic_every: int = 1
+    """Slow critic: update the EMA every this many updates."""
     slow_critic_reg: float = 1.0
-    # Size of an extra vector (batch key "ac_cond") appended to actor and critic inputs
-    # (CPP's [phase, memory context]); held fixed along an imagined trajectory. 0 disables it.
+    """Slow critic: weight of the regression towards the slow critic's value in the critic loss."""
     cond_dim: int = 0
+    """Size of an extra vector (batch key "ac_cond") appended to actor and critic inputs
+    (CPP's [phase, memory context]); held fixed along an imagined trajectory. 0 disables it."""
 
 
 @dataclass(frozen=True)
 class OptimConfig:
     lr: float = 1e-4
+    """Adam learning rate."""
     eps: float = 1e-8
+    """Adam epsilon."""
     clip: float = 1000.0
+    """Clip of the global gradient norm before each step."""
 
 
 @dataclass(frozen=True)
 class AgentConfig:
     preset: str = "cpu"
+    """Name of the preset (one of PRESETS) whose sizes this config starts from."""
     seed: int = 0
-    device: str = "auto"  # "auto" picks CUDA when present
-    compile: bool = False  # torch.compile the networks (keeps state_dict keys unchanged)
-    # Compute dtype of matmuls and convs: "bfloat16" autocasts them (DreamerV3's compute dtype;
-    # on CPUs with AMX/AVX-512 BF16 several times faster). Parameters, optimiser state, the
-    # recurrent state and every distribution stay float32. "auto": bfloat16 on CUDA and on a CPU
-    # with native bfloat16, float32 where it would be emulated (agent.resolve_precision).
+    """Seed of torch's global RNG at construction (training sets it to `run.seed`)."""
+    device: str = "auto"
+    """Torch device; "auto" picks CUDA when present."""
+    compile: bool = False
+    """torch.compile the networks (keeps state_dict keys unchanged)."""
     precision: Precision = "auto"
+    """Compute dtype of matmuls and convs: "bfloat16" autocasts them (DreamerV3's compute dtype;
+    on CPUs with AMX/AVX-512 BF16 several times faster). Parameters, optimiser state, the
+    recurrent state and every distribution stay float32. "auto": bfloat16 on CUDA and on a CPU
+    with native bfloat16, float32 where it would be emulated (agent.resolve_precision)."""
     world_model: WorldModelConfig = WorldModelConfig()
+    """Encoder, RSSM, decoder and prediction heads."""
     behavior: BehaviorConfig = BehaviorConfig()
+    """Actor-critic learned in imagination."""
     wm_opt: OptimConfig = OptimConfig(lr=1e-4, eps=1e-8, clip=1000.0)
-    # The world model's prediction heads (reward, continue, extensions) train at wm_opt.lr times
-    # this. 1 is DreamerV3; >1 lets a head learn a rare reward in fewer updates than a CPU
-    # budget allows (docs/decisions.md "`head_lr_scale`").
+    """Optimiser of the world model."""
     head_lr_scale: float = 1.0
+    """The world model's prediction heads (reward, continue, extensions) train at wm_opt.lr times
+    this. 1 is DreamerV3; >1 lets a head learn a rare reward in fewer updates than a CPU
+    budget allows (docs/decisions.md "`head_lr_scale`")."""
     actor_opt: OptimConfig = OptimConfig(lr=3e-5, eps=1e-5, clip=100.0)
+    """Optimiser of the actor."""
     critic_opt: OptimConfig = OptimConfig(lr=3e-5, eps=1e-5, clip=100.0)
-    # Replay sampling shape, read by the training loop (the train ratio is the run's: `run.train_ratio`).
+    """Optimiser of the critic."""
     batch_size: int = 16
+    """Replay sampling shape, read by the training loop (the train ratio is the run's:
+    `run.train_ratio`): sequences per batch."""
     batch_length: int = 32
+    """Replay sampling shape: steps per sampled sequence."""
 
 
 def default_heads(mlp: MLPConfig) -> tuple[HeadConfig, ...]:

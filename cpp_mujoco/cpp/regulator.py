@@ -55,9 +55,11 @@ class RegulatorConfig:
     trend_high: float = 0.2
     """Eq. 26: T_t = +trend_adjust when r_bar > trend_high."""
     trend_adjust: float = 0.1
+    """Eq. 26: the size of the trend adjustment T_t (0 while trend_low <= r_bar <= trend_high)."""
     stagnation_rate: float = 0.01
     """Eq. 27: S_t = min(stagnation_max, stagnation_rate * c_t)."""
     stagnation_max: float = 0.15
+    """Eq. 27: the cap of the stagnation penalty S_t."""
     stagnation_reward: float = 0.05
     """Eq. 28: c_t resets to 0 when r_t > stagnation_reward."""
     lambda_u: float = 0.1

@@ -18,21 +18,27 @@ DEFAULT_ACTION_REPEAT = 2   # dm_control tasks (DreamerV3's DMC setting)
 
 @dataclass
 class EnvConfig:
-    task: str = "HarvestLog-v0"           # a cpp_mujoco task (short or full id) or dmc/<domain>-<task>
-    num_envs: int = 1                     # envs stepped together (a gymnasium vector env)
+    task: str = "HarvestLog-v0"
+    """A cpp_mujoco task (short or full id) or dmc/<domain>-<task>."""
+    num_envs: int = 1
+    """Envs stepped together (a gymnasium vector env)."""
     vector: Literal["sync", "async"] = "sync"
-    # cpp_mujoco tasks: the task's level, easy | medium | hard (docs/decisions.md "Levels: easy, medium,
-    # hard"), which sets the spawn rule and time limit; None: the task itself (hard, which resolves to None)
+    """Gymnasium vector env kind: "sync" steps the envs in this process, "async" in one spawned
+    subprocess each."""
     level: str | None = None
-    max_episode_steps: int | None = None  # override the level's time limit (a curriculum stage, tests)
-    # cpp_mujoco tasks: [min, max] m from the nearest target at spawn, replacing the level's rule, or
-    # a list of such ranges, one drawn per episode (docs/decisions.md "`spawn_distance` mixtures");
-    # None: the task's own rule
+    """cpp_mujoco tasks: the task's level, easy | medium | hard (docs/decisions.md "Levels: easy, medium,
+    hard"), which sets the spawn rule and time limit; None: the task itself (hard, which resolves to None)."""
+    max_episode_steps: int | None = None
+    """Override the level's time limit (a curriculum stage, tests)."""
     spawn_distance: list | None = None
-    action_repeat: int | None = None      # dmc only (default 2)
-    # dmc only: None: the suite's continuous actions; n: a Discrete space of n bins per action
-    # dimension (docs/decisions.md "dmc actions: continuous, or discretised on request")
+    """cpp_mujoco tasks: [min, max] m from the nearest target at spawn, replacing the level's rule, or
+    a list of such ranges, one drawn per episode (docs/decisions.md "`spawn_distance` mixtures");
+    None: the task's own rule."""
+    action_repeat: int | None = None
+    """dmc only (default 2)."""
     dmc_bins: int | None = None
+    """dmc only: None: the suite's continuous actions; n: a Discrete space of n bins per action
+    dimension (docs/decisions.md "dmc actions: continuous, or discretised on request")."""
 
     def __post_init__(self):
         if self.num_envs < 1:

@@ -91,57 +91,60 @@ REWARD_FIELDS = ("affordance_labels", "intrinsic_reward", "intrinsic_scale", "in
 class LSImagineConfig:
     """LS-Imagine's knobs (docs/design.md "LS-Imagine layer"). The network sizes come from the core `AgentConfig`."""
 
-    # Add the affordance map as a 4th image channel ("affordance" obs key, (H, W, 1) uint8).
     affordance_channel: bool = True
-    # Intrinsic-reward head (two-hot, summed in imagination) and the affordance intrinsic reward it
-    # learns. LS-Imagine and CPP always have it; for dreamerv3 it is the run's choice (false: plain
-    # DreamerV3, the default on dmc tasks, which have no affordance model).
+    """Add the affordance map as a 4th image channel ("affordance" obs key, (H, W, 1) uint8)."""
     intrinsic_head: bool = True
-    # Which shipped affordance nets score the frames: "reach" (unet.pt) or "zoom" (virtual zoom-in
-    # labels; HarvestLog-v0 only; docs/affordance.md).
+    """Intrinsic-reward head (two-hot, summed in imagination) and the affordance intrinsic reward it
+    learns. LS-Imagine and CPP always have it; for dreamerv3 it is the run's choice (false: plain
+    DreamerV3, the default on dmc tasks, which have no affordance model)."""
     affordance_labels: str = "reach"
-    # The intrinsic reward: "gated" (scale * s_t at a new best score of the episode) or "potential"
-    # (scale * (gamma s_t - s_{t-1}); docs/decisions.md "Potential-based intrinsic reward").
+    """Which shipped affordance nets score the frames: "reach" (unet.pt) or "zoom" (virtual zoom-in
+    labels; HarvestLog-v0 only; docs/affordance.md)."""
     intrinsic_reward: str = "gated"
+    """The intrinsic reward: "gated" (scale * s_t at a new best score of the episode) or "potential"
+    (scale * (gamma s_t - s_{t-1}); docs/decisions.md "Potential-based intrinsic reward")."""
     intrinsic_scale: float = INTRINSIC_SCALE
-    # Sigma (fraction of the frame) of the centre weighting of the score the intrinsic reward is
-    # computed from; zoom, jumps and PACC keep 0.5 (docs/decisions.md "`intrinsic_sigma`").
+    """The `scale` of the intrinsic reward (both rules above)."""
     intrinsic_sigma: float = SIGMA_FRAC
-    # Mixed imagination: jump where P_jump * (1 - P_end) > jump_threshold.
+    """Sigma (fraction of the frame) of the centre weighting of the score the intrinsic reward is
+    computed from; zoom, jumps and PACC keep 0.5 (docs/decisions.md "`intrinsic_sigma`")."""
     jump_threshold: float = 0.5
-    # Stochastic jump (LS-Imagine's configs.yaml `jump_prob`, its models.py `probability_to_bool`):
-    # an imagined state jumps where P_jump (1 - P_end) > jump_threshold AND a uniform draw (torch's
-    # global generator) is below jump_prob; the same rule picks where a sequence branches
-    # (`branch_sequences`). 1: every state past the threshold jumps; 0: no jumps, no branches.
+    """Mixed imagination: jump where P_jump * (1 - P_end) > jump_threshold."""
     jump_prob: float = 0.7
-    # Zoomed starts (LS-Imagine's `start_zoomed`): the zoomed posteriors s'_t of the batch's zoomed
-    # steps (`LongTermWorldModel.last_zoomed`) join the B*T imagination starts, each taking the
-    # conditioning and c_0 of the step it came from. (LS-Imagine adds them only while jump_prob > 0.)
+    """Stochastic jump (LS-Imagine's configs.yaml `jump_prob`, its models.py `probability_to_bool`):
+    an imagined state jumps where P_jump (1 - P_end) > jump_threshold AND a uniform draw (torch's
+    global generator) is below jump_prob; the same rule picks where a sequence branches
+    (`branch_sequences`). 1: every state past the threshold jumps; 0: no jumps, no branches."""
     zoomed_starts: bool = True
-    # Branched sequences (LS-Imagine's "data augmentation"): after imagining, each sequence whose state
-    # of highest P_jump (1 - P_end) passes the jump rule branches there once: the long-term
-    # transition, one ordinary step, then a full horizon of ordinary imagination, which joins the
-    # actor-critic batch (Δ = 1, G = 0, c_0 = 1, its source sequence's conditioning).
+    """Zoomed starts (LS-Imagine's `start_zoomed`): the zoomed posteriors s'_t of the batch's zoomed
+    steps (`LongTermWorldModel.last_zoomed`) join the B*T imagination starts, each taking the
+    conditioning and c_0 of the step it came from. (LS-Imagine adds them only while jump_prob > 0.)"""
     branch_sequences: bool = True
-    # Predicted Δ is clamped to [1, delta_max] in imagination; a jump label whose target is not
-    # reached within delta_max steps expires and is masked (ls_imagine/jump_labels.py).
+    """Branched sequences (LS-Imagine's "data augmentation"): after imagining, each sequence whose state
+    of highest P_jump (1 - P_end) passes the jump rule branches there once: the long-term
+    transition, one ordinary step, then a full horizon of ordinary imagination, which joins the
+    actor-critic batch (Δ = 1, G = 0, c_0 = 1, its source sequence's conditioning)."""
     delta_max: float = 64.0
-    # A zoom becomes a jump label only if the zoomed score beats the frame's by zoomed_std running
-    # standard deviations of the score (LS-Imagine's gate; CPP's Eq. 12 decision passes it too).
-    # None: no gate (a centred zoom, or CPP's decision alone, is a jump).
+    """Predicted Δ is clamped to [1, delta_max] in imagination; a jump label whose target is not
+    reached within delta_max steps expires and is masked (ls_imagine/jump_labels.py)."""
     zoomed_std: float | None = 2.0
-    # LS-Imagine's long_term_branch_weight: the zoomed rows' reconstruction and heads (reward,
-    # continue, intrinsic, jump with target 0, Δ, G) are scaled by it inside the one mean over
-    # ordinary and zoomed rows (`LongTermWorldModel.loss`); their long-term KL is not.
+    """A zoom becomes a jump label only if the zoomed score beats the frame's by zoomed_std running
+    standard deviations of the score (LS-Imagine's gate; CPP's Eq. 12 decision passes it too).
+    None: no gate (a centred zoom, or CPP's decision alone, is a jump)."""
     long_term_branch_weight: float = 1.0
-    # Scales of the jump, Δ and G heads' losses (as LS-Imagine's per-head loss_scale).
+    """LS-Imagine's long_term_branch_weight: the zoomed rows' reconstruction and heads (reward,
+    continue, intrinsic, jump with target 0, Δ, G) are scaled by it inside the one mean over
+    ordinary and zoomed rows (`LongTermWorldModel.loss`); their long-term KL is not."""
     jump_scale: float = 1.0
+    """Scale of the jump head's loss (as LS-Imagine's per-head loss_scale)."""
     delta_scale: float = 1.0
+    """Scale of the Δ head's loss."""
     long_return_scale: float = 1.0
-    # Where the continuation enters the Δ-aware return (see mixed_imagination.delta_lambda_return):
-    # "arrival" (the core's convention, reduces to `lambda_return`) or "start" (the literal
-    # (1 - e_t) outer factor).
+    """Scale of the G (long_return) head's loss."""
     return_end: Literal["arrival", "start"] = "arrival"
+    """Where the continuation enters the Δ-aware return (see mixed_imagination.delta_lambda_return):
+    "arrival" (the core's convention, reduces to `lambda_return`) or "start" (the literal
+    (1 - e_t) outer factor)."""
 
     def __post_init__(self):
         if self.intrinsic_reward not in INTRINSIC_REWARDS:

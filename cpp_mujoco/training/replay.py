@@ -41,9 +41,12 @@ CHUNK_STEPS = 1024   # positions of a stream per file on disk (training.replay_f
 class ReplayConfig:
     """The `replay` section of a run's config."""
 
-    capacity: int | None = None      # steps kept; None: the run's steps (at least 1,000, at most 1M)
-    rewarded_fraction: float = 0.0   # share of each batch drawn around rewarded steps (0: uniform, DreamerV3)
-    rewarded_beta: float = 1.0       # importance-weight exponent of those batches (1: uniform replay's losses)
+    capacity: int | None = None
+    """Steps kept; None: the run's steps (at least 1,000, at most 1M)."""
+    rewarded_fraction: float = 0.0
+    """Share of each batch drawn around rewarded steps (0: uniform, DreamerV3)."""
+    rewarded_beta: float = 1.0
+    """Importance-weight exponent of those batches (1: uniform replay's losses)."""
 
     def __post_init__(self):
         if self.capacity is not None and self.capacity < 1:
