@@ -35,14 +35,14 @@ CASES = {"cpu": (2, 5), "paper": (1, 1)}  # preset -> (warmup, timed updates)
 
 def build_agent(agent_name: str, obs_space, act_space, cfg):
     from cpp_mujoco.agent import Agent
-    from cpp_mujoco.cpp.agent import make_cpp_agent
-    from cpp_mujoco.ls_imagine.agent import make_agent
+    from cpp_mujoco.cpp.conditioning import cpp_agent
+    from cpp_mujoco.ls_imagine.parts import ls_imagine_agent
 
     if agent_name == "dreamerv3":
         return Agent(obs_space, act_space, cfg)
     if agent_name == "ls_imagine":
-        return make_agent("ls_imagine", obs_space, act_space, cfg)
-    return make_cpp_agent(agent_name, obs_space, act_space, cfg)
+        return ls_imagine_agent(obs_space, act_space, cfg)
+    return cpp_agent(obs_space, act_space, cfg, agent_name=agent_name)
 
 
 def make_batch(agent_name: str, agent, b: int, t: int, rng) -> dict:

@@ -7,7 +7,7 @@ the committed per-cell result files.
 
 A spec (YAML, benchmarks/campaigns/) names the grid and ONE recipe and evaluation for every cell:
 
-    agents: [dreamerv3, ls_imagine, cpp]        # cpp_mujoco.training.agents.AGENTS
+    agents: [dreamerv3, ls_imagine, cpp]        # names cpp_mujoco.agents.REGISTRY knows
     tasks: [HarvestLog-v0, ShearSheep-v0]       # the cpp_mujoco tasks
     levels: [easy]                              # easy | medium | hard
     seeds: [0, 1, 2]
@@ -141,7 +141,7 @@ def load_spec(path: str | Path) -> Spec:
     level, recipe or seed split, and the config error for a bad override."""
     from cpp_mujoco.envs.registration import specs
     from cpp_mujoco.envs.spec import LEVELS
-    from cpp_mujoco.training.agents import AGENTS
+    from cpp_mujoco.agents import REGISTRY
     from cpp_mujoco.training.config import recipe_names, resolve
     from cpp_mujoco.training.envs import SEED_SPLITS
 
@@ -152,7 +152,7 @@ def load_spec(path: str | Path) -> Spec:
     _choices("spec key", list(data), SPEC_KEYS)
     tasks = tuple(t.split("/")[-1] for t in specs())
     agents, task_list, levels = _list(data, "agents", path), _list(data, "tasks", path), _list(data, "levels", path)
-    _choices("agent", agents, AGENTS)
+    _choices("agent", agents, REGISTRY.names())
     _choices("task", [t.split("/")[-1] for t in task_list], tasks)
     _choices("level", levels, LEVELS)
     seeds = _list(data, "seeds", path)
@@ -230,18 +230,19 @@ def module_stats(agent: str, rows: list[dict], config: dict) -> dict[str, Any]:
     quantiles (the windows' percentiles, step-weighted means), Eq. 12 jump decisions (the zooms
     that may become labels) per 1,000 steps and DMIS's episodic memory fill at the end (size /
     capacity). None: not logged."""
-    from cpp_mujoco.cpp.stack import CPP_AGENTS
+    from cpp_mujoco.agents import REGISTRY
     from cpp_mujoco.envs.spec import PHASES
 
     def mean(key: str, scale: float = 1.0) -> float | None:
         value = _weighted_mean(rows, key)
         return None if value is None else value * scale
 
-    if agent not in ("ls_imagine", *CPP_AGENTS):
+    sections = REGISTRY.resolve(agent)[0].sections
+    if "ls_imagine" not in sections:
         return {}
     out: dict[str, Any] = {"jump_labels_per_1k": mean("affordance/jump_frac", 1000.0),
                            "long_fraction": mean("train/long/fraction")}
-    if agent in CPP_AGENTS:
+    if "cpp" in sections:
         memory = [r["cpp/memory_size"] for r in rows if "cpp/memory_size" in r]
         capacity = config["cpp"]["memory"]["episodic_capacity"]
         out.update({"phase_agreement": mean("cpp/phase_agreement"),

@@ -76,7 +76,7 @@ def step_record(obs: dict, action: int, reward: float, first: bool, terminal: bo
 
 def build_variant(agent_name: str, task: str, weights: dict | None, recipe: str = "cpu"):
     """The variant as the CLI builds it (`recipe`), with the trained run's networks (None: untrained)."""
-    from cpp_mujoco.training.agents import build
+    from cpp_mujoco.agents import build
     from cpp_mujoco.training.config import resolve
     from cpp_mujoco.training.envs import space_of
 
@@ -153,7 +153,7 @@ def loss_shares(agent, stream: dict[str, np.ndarray], length: int, batch: int, s
         total, _, m = wm.loss(wm.preprocess({k: torch.as_tensor(v) for k, v in data.items()}))
     m = {k: float(v) for k, v in m.items()}
     scale = {name: h.scale for name, h in wm.head_cfgs.items()}
-    ls = agent.variant.ls
+    ls = agent.parts.imagination.ls
     parts: dict[str, float] = {}
     if "weight/ordinary" in m:   # one mean over ordinary and zoomed rows
         wo, wz, w = m["weight/ordinary"], m["weight/zoomed"], ls.long_term_branch_weight

@@ -142,7 +142,7 @@ def cpp_rows(args) -> list[dict]:
     """CPP's rows (``--cpp``) for every task and gate spread, with one untrained debug agent."""
     import torch
 
-    from cpp_mujoco.training.agents import build
+    from cpp_mujoco.agents import build
     from cpp_mujoco.training.config import resolve
 
     def run_config(task: str):   # resolved per task: the score range in r^c is the task's own

@@ -34,7 +34,7 @@ from PIL import Image, ImageDraw
 
 import cpp_mujoco  # noqa: F401  (registers the envs)
 from cpp_mujoco.agent import OptimConfig, preset
-from cpp_mujoco.ls_imagine.agent import VariantConfig, make_agent
+from cpp_mujoco.ls_imagine.parts import ls_imagine_agent
 from cpp_mujoco.ls_imagine.long_term import LSImagineConfig, affordance_channel
 
 SIZE = 32
@@ -191,8 +191,7 @@ def main() -> None:
     data = windows(rows, 16)
     collect_s = time.time() - t0
     env_space = gym.make("cpp_mujoco/HarvestLog-v0", width=SIZE, height=SIZE).observation_space
-    agent = make_agent("ls_imagine", env_space, gym.spaces.Discrete(12),
-                       VariantConfig(core=core, ls=LSImagineConfig(jump_threshold=args.threshold)))
+    agent = ls_imagine_agent(env_space, gym.spaces.Discrete(12), core, LSImagineConfig(jump_threshold=args.threshold))
     rng = np.random.default_rng(args.seed)
     t1, metrics, done_updates = time.time(), {}, 0
     for u in range(args.updates):

@@ -19,6 +19,16 @@ def _tasks(args) -> None:
         print(f"{spec.id:28s} {spec.max_episode_steps:9d}  {spec.prompt}")
 
 
+def _agents(args) -> None:
+    from cpp_mujoco.agents import REGISTRY
+
+    print(f"{'agent':14s} {'recipes':22s} summary")
+    for spec in REGISTRY.specs():
+        print(f"{spec.name:14s} {' '.join(spec.recipe_names()) or '-':22s} {spec.summary}")
+        for v in spec.variants:
+            print(f"  {v.name:12s} {'= --configs ' + ' '.join(v.recipes):22s} {v.title} (Table 4)")
+
+
 def _rollout(args) -> None:
     """Run a scripted policy for a few episodes and print success and steps."""
     import gymnasium as gym
@@ -69,7 +79,8 @@ def _bench(args) -> None:
 # Flat flags of `train`: (flag, dotted config key, type, help).
 TRAIN_FLAGS = [
     ("--task", "env.task", str, "cpp_mujoco task (HarvestLog-v0, ...) or dmc/<domain>-<task>"),
-    ("--agent", "run.agent", str, "cpp (default) | cpp_no_pacc | cpp_no_dmis | cpp_no_umpr | ls_imagine | dreamerv3"),
+    ("--agent", "run.agent", str, "the agent (default cpp; `cpp-mujoco agents` lists them), or module:name for "
+                                  "one that module registers (cpp_mujoco.agents.register)"),
     ("--steps", "run.steps", int, "env steps in total"),
     ("--seed", "run.seed", int, "run seed"),
     ("--num-envs", "env.num_envs", int, "parallel envs (gymnasium vector env)"),
@@ -187,6 +198,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("tasks", help="list the tasks with their prompts and max steps")
     p.set_defaults(fn=_tasks)
+
+    p = sub.add_parser("agents", help="list the agents, their own recipes and their ablations")
+    p.set_defaults(fn=_agents)
 
     p = sub.add_parser("rollout", help="run the oracle or random policy and print success and steps")
     p.add_argument("--task", default=DEFAULT_TASK)

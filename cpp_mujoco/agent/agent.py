@@ -25,7 +25,7 @@ import contextlib
 import dataclasses
 import warnings
 from pathlib import Path
-from typing import Any, Literal, NamedTuple, Sequence
+from typing import Any, Callable, Literal, NamedTuple, Sequence
 
 import gymnasium as gym
 import numpy as np
@@ -98,7 +98,7 @@ def build_networks(obs_space: gym.spaces.Dict, act_space: gym.Space, config: Age
 
 @dataclasses.dataclass
 class Rollout:
-    """What `Agent._imagine_rollout` returns: N imagined trajectories, each tied to the batch step
+    """What `Imagination.rollout` returns: N imagined trajectories, each tied to the batch step
     whose conditioning it takes."""
 
     latent: Latent  # (N, H + 1, ...) s_0..s_H
@@ -108,13 +108,58 @@ class Rollout:
     fields: dict[str, Tensor] = dataclasses.field(default_factory=dict)  # more trajectory fields
 
 
+class Imagination:
+    """DreamerV3's imagination: H prior steps with the actor from every start. An agent's parts may
+    replace it (LS-Imagine's mixed imagination, `cpp_mujoco.ls_imagine.parts.LSImagination`)."""
+
+    trajectory_cls = Trajectory   # what the behaviour loss reads (a subclass adds fields)
+
+    def open_loop(self, wm: WorldModel, start: Latent, act: Callable[[Latent], Tensor], horizon: int,
+                  wm_cond: Tensor | None) -> dict[str, Any]:
+        """Imagination for inspection (`Agent.imagine`): {"latent" (N, H+1), "action" (N, H, A)}
+        plus any fields of the replacing rule."""
+        latents, actions = wm.imagine(start, act, horizon, wm_cond)
+        return {"latent": latents, "action": actions}
+
+    def rollout(self, wm: WorldModel, start: Latent, act: Callable[[Latent, Tensor | None], Tensor],
+                horizon: int, wm_cond: Tensor | None, ac_cond: Tensor | None, data: dict[str, Tensor]) -> Rollout:
+        """The imagined trajectories for training from the B * T starts `start` (N, ...), whose
+        conditioning is wm_cond, ac_cond (N, C) or None; act(s, ac_cond) samples the actor. The
+        bookkeeping around it (rewards, continues, per-trajectory conditioning) is
+        `Agent._imagine_for_training`'s."""
+        latents, actions = wm.imagine(start, lambda s: act(s, ac_cond), horizon, wm_cond)
+        return Rollout(latents, actions, torch.arange(start.deter.shape[0], device=start.deter.device))
+
+
+NetworkBuilder = Callable[[gym.spaces.Dict, gym.Space, AgentConfig], "tuple[WorldModel, ActorCritic]"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Parts:
+    """What an agent is made of besides its core config: how its networks are built, how it
+    imagines, whether its policy predicts the prior's observation and reward by default, and the
+    identity its checkpoints carry. DreamerV3 is the default; LS-Imagine and CPP are built from
+    parts of their own (`cpp_mujoco.ls_imagine.parts`), not from subclasses of `Agent`."""
+
+    networks: NetworkBuilder = build_networks
+    imagination: Imagination = dataclasses.field(default_factory=Imagination)
+    predict: bool = False   # CPP's cognition reads the prior's ô_t and r̂_t of every policy step
+    # Saved with the weights ("variant") and compared on load: e.g. {"agent": "cpp", "ls": {...}}.
+    identity: dict[str, Any] = dataclasses.field(default_factory=dict)
+    # Dotted identity keys a checkpoint may differ in (LS-Imagine's reward settings, which a warm
+    # start may change).
+    loose: tuple[str, ...] = ()
+
+
 class Agent:
     """DreamerV3 agent for Dict observation spaces and Discrete or [-1, 1]-Box actions.
 
     Construction seeds torch's global RNG with `config.seed`, so that two agents built and trained
     the same way produce identical numbers on CPU."""
 
-    def __init__(self, obs_space: gym.spaces.Dict, act_space: gym.Space, config: AgentConfig):
+    def __init__(self, obs_space: gym.spaces.Dict, act_space: gym.Space, config: AgentConfig,
+                 parts: Parts | None = None):
+        self.parts = parts or Parts()
         if config.precision not in ("auto", *PRECISIONS):
             raise ValueError(f"unknown precision {config.precision!r}; expected auto or one of {PRECISIONS}")
         torch.manual_seed(config.seed)
@@ -127,18 +172,13 @@ class Agent:
         self.obs_space, self.act_space = obs_space, act_space
         self.actions = ActionSpec.of(act_space)
         self.num_actions = self.actions.size
-        self.wm, self.behavior = (m.to(self.device) for m in self.build_networks(obs_space, act_space, config))
+        self.wm, self.behavior = (m.to(self.device) for m in self.parts.networks(obs_space, act_space, config))
         self.wm_opt = Optimizer(self.wm.parameters(), config.wm_opt, scaled=self.wm.heads.parameters(),
                                 lr_scale=config.head_lr_scale)
         self.actor_opt = Optimizer(self.behavior.actor.parameters(), config.actor_opt)
         self.critic_opt = Optimizer(self.behavior.critic.parameters(), config.critic_opt)
         if config.compile:
             self._compile()
-
-    def build_networks(self, obs_space: gym.spaces.Dict, act_space: gym.Space, config: AgentConfig
-                       ) -> tuple[WorldModel, ActorCritic]:
-        """Hook: variants (LS-Imagine, CPP) return subclassed world models / behaviours here."""
-        return build_networks(obs_space, act_space, config)
 
     def _compile(self) -> None:
         # The hot paths: the RSSM steps (run per time step and per imagined step) and the conv
@@ -172,7 +212,7 @@ class Agent:
     # -- acting -------------------------------------------------------------------------------
     @torch.no_grad()
     def policy(self, obs: dict[str, Any], state: PolicyState | None = None,
-               mode: Literal["sample", "mode"] = "sample", predict: bool = False,
+               mode: Literal["sample", "mode"] = "sample", predict: bool | None = None,
                generator: Sequence[torch.Generator] | None = None
                ) -> tuple[np.ndarray, PolicyState, dict[str, Any]]:
         """One step for a batch of envs. Returns (action, new state, info): int64 indices (B,) for a
@@ -186,8 +226,9 @@ class Agent:
         prior's prediction of the current step made before seeing it: info["prior_recon"]
         (dict key -> (B, H, W, C) in [0, 1] for images, (B, D) for vectors) and
         info["prior_reward"] (B,), the extrinsic reward head's r̂_t (not the intrinsic head's:
-        CPP compares it with the env's reward, Eqs. 19 and 23)."""
+        CPP compares it with the env's reward, Eqs. 19 and 23). predict=None: the parts' default."""
         assert mode in ("sample", "mode"), mode
+        predict = self.parts.predict if predict is None else predict
         data = self.wm.preprocess(self.to_torch(obs))
         batch = data["is_first"].shape[0]
         wm_cond, ac_cond = data.get("wm_cond"), data.get("ac_cond")
@@ -240,11 +281,13 @@ class Agent:
             dist = self.behavior.actor_dist(self.behavior.inputs(s.feat(), ac_cond))
             return dist.sample() if mode == "sample" else dist.mode()
 
-        latents, actions = self.wm.imagine(latent, act, horizon, wm_cond)
-        feat = latents.feat()[:, 1:]
+        out = self.parts.imagination.open_loop(self.wm, latent, act, horizon, wm_cond)
+        feat = out["latent"].feat()[:, 1:]
         cond = None if wm_cond is None else wm_cond[:, None].expand(-1, horizon, -1)
-        return {"latent": latents, "action": self._env_action(actions),
-                "reward": self.wm.imagined_reward(feat, cond), "cont": self.wm.continue_prob(feat, cond)}
+        out["action"] = self._env_action(out["action"])
+        out["reward"] = self.wm.imagined_reward(feat, cond)
+        out["cont"] = self.wm.continue_prob(feat, cond)
+        return out
 
     # -- learning -----------------------------------------------------------------------------
     def train(self, batch: dict[str, Any]) -> dict[str, float]:
@@ -274,7 +317,7 @@ class Agent:
     @torch.no_grad()
     def _imagine_for_training(self, post: Latent, data: dict[str, Tensor]) -> Trajectory:
         """Imagine `horizon` steps from every posterior state of the batch (B * T starts) and from
-        any starts an extension's rollout adds (`_imagine_rollout`). Each trajectory takes its
+        any starts the parts' imagination adds (`Imagination.rollout`). Each trajectory takes its
         conditioning (wm_cond, ac_cond, the optional batch key "entropy_scale") and c_0 from its
         source step (`Rollout.source`), unless the rollout gives its own c_0."""
         horizon = self.config.behavior.horizon
@@ -287,7 +330,8 @@ class Agent:
         def act(s: Latent, ac_cond: Tensor | None) -> Tensor:
             return self.behavior.actor_dist(self.behavior.inputs(s.feat(), ac_cond)).sample()
 
-        rollout = self._imagine_rollout(start, act, horizon, flat("wm_cond"), flat("ac_cond"), data)
+        imagination = self.parts.imagination
+        rollout = imagination.rollout(self.wm, start, act, horizon, flat("wm_cond"), flat("ac_cond"), data)
         source = rollout.source
         m = source.shape[0]
 
@@ -304,31 +348,37 @@ class Agent:
         cont0 = data["cont"].reshape(n)[source] if rollout.cont0 is None else rollout.cont0
         assert cont0.shape == (m,), cont0.shape
         cont = torch.cat([cont0[:, None].float(), self.wm.continue_prob(feat[:, 1:], cond)], 1)
-        return self.trajectory_cls(feat=feat, action=rollout.action, reward=reward, cont=cont, cond=ac_cond,
+        return imagination.trajectory_cls(feat=feat, action=rollout.action, reward=reward, cont=cont, cond=ac_cond,
                                    entropy_scale=None if scale is None else scale.reshape(m), **rollout.fields)
-
-    trajectory_cls = Trajectory
-
-    def _imagine_rollout(self, start: Latent, act, horizon: int, wm_cond: Tensor | None,
-                         ac_cond: Tensor | None, data: dict[str, Tensor]) -> Rollout:
-        """The imagined trajectories from the B * T starts `start` (N, ...), whose conditioning is
-        wm_cond, ac_cond (N, C) or None; act(s, ac_cond) samples the actor. An extension replaces it
-        (LS-Imagine's mixed imagination, with more starts) while the bookkeeping stays in
-        `_imagine_for_training`."""
-        latents, actions = self.wm.imagine(start, lambda s: act(s, ac_cond), horizon, wm_cond)
-        return Rollout(latents, actions, torch.arange(start.deter.shape[0], device=start.deter.device))
 
     # -- checkpoints --------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
-        """Networks, optimisers, return normaliser (inside behavior) and the config as a plain dict."""
-        return {"config": to_dict(self.config), "world_model": self.wm.state_dict(),
-                "behavior": self.behavior.state_dict(), "wm_opt": self.wm_opt.state_dict(),
-                "actor_opt": self.actor_opt.state_dict(), "critic_opt": self.critic_opt.state_dict()}
+        """Networks, optimisers, return normaliser (inside behavior), the config as a plain dict
+        and the parts' identity ("variant")."""
+        state = {"config": to_dict(self.config), "world_model": self.wm.state_dict(),
+                 "behavior": self.behavior.state_dict(), "wm_opt": self.wm_opt.state_dict(),
+                 "actor_opt": self.actor_opt.state_dict(), "critic_opt": self.critic_opt.state_dict()}
+        if self.parts.identity:
+            state["variant"] = dict(self.parts.identity)
+        return state
+
+    def _check_identity(self, saved: dict[str, Any] | None) -> None:
+        mine = self.parts.identity
+        if saved is None or not mine:
+            return
+        if saved.get("agent") != mine.get("agent"):
+            raise ValueError(f"checkpoint is a {saved.get('agent')!r} agent, not {mine.get('agent')!r}")
+        a, b = flatten(saved), flatten(mine)
+        diff = sorted(k for k in b if k not in self.parts.loose and a.get(k) != b[k])
+        if diff:
+            raise ValueError(f"checkpoint's agent parts differ in {diff}")
 
     def load_state_dict(self, state: dict[str, Any], warm_start: bool = False) -> None:
         """Load a checkpoint; raises ValueError, loading nothing, when its config differs beyond
         the runtime fields and the seed (loaded weights replace what the seed initialised) and,
-        for a `warm_start` (a new run initialised from another's agent), the TUNABLE_FIELDS."""
+        for a `warm_start` (a new run initialised from another's agent), the TUNABLE_FIELDS, or
+        when its parts' identity differs (`Parts.identity`, beyond `Parts.loose`)."""
+        self._check_identity(state.get("variant"))
         saved = flatten(to_dict(from_dict(AgentConfig, state["config"])))
         mine = flatten(to_dict(self.config))
         free = {*RUNTIME_FIELDS, "seed", *(TUNABLE_FIELDS if warm_start else ())}

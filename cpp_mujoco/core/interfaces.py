@@ -1,8 +1,8 @@
 """The interfaces between the layers: what an agent offers, the per-step observer hook, and a
 built run (an agent with its observers). Everything else imports downwards from here.
 
-An agent plugin is a builder `build(cfg, obs_space, act_space) -> Built` (registered in
-`cpp_mujoco.training.agents`). `Built` holds the agent (`AgentLike`) and a list of observers.
+An agent is a spec (`cpp_mujoco.agents.AgentSpec`) whose builder `build(cfg, obs_space, act_space)
+returns a `Built`. `Built` holds the agent (`AgentLike`) and a list of observers.
 The training loop calls, for every vector step:
 
     step = driver.step(action)                        # obs keys, action, reward, is_first, is_terminal

@@ -8,7 +8,7 @@ numpy, stateful, per env), their training-loop observer and the CPP agent.
 * ``regulator`` - UMPR, Eqs. 8-10 and 23-28, and the jump flag of Eq. 12.
 * ``stack``     - :class:`CognitionBatch`, the three together for N envs, and :class:`CognitionConfig`.
 * ``observer``  - the stack as the training loop's observer: φ and c into the batch, r^c, θ_t.
-* ``agent``     - :class:`CPPAgent`: LS-Imagine with the φ-conditioned world model and the
+* ``conditioning`` - `cpp_agent`: LS-Imagine's parts with the φ-conditioned world model and the
                   [φ, c]-conditioned actor-critic.
 
 See docs/cpp.md for the choices made where the paper is ambiguous.
@@ -38,10 +38,10 @@ from .phase import (
 )
 from .regulator import Regulator, RegulatorConfig, jump_flag, peak_near_center
 from .reward import cognitive_reward
-from .stack import CPP_AGENTS, CognitionBatch, CognitionConfig, CognitionOutput
+from .stack import CognitionBatch, CognitionConfig, CognitionOutput
 
 __all__ = [
-    "CognitionConfig", "CognitionBatch", "CognitionOutput", "CPP_AGENTS", "cognitive_reward",
+    "CognitionConfig", "CognitionBatch", "CognitionOutput", "cognitive_reward",
     "FeatureConfig", "FeatureNormalizer", "cosine_similarity", "l2_normalize",
     "PhaseConfig", "PhaseController", "PHASES", "EXPLORE", "APPROACH", "COMPLETE", "phase_index",
     "MemoryConfig", "WorkingMemory", "EpisodicMemory", "DualMemory", "surprise", "observation_rmse",

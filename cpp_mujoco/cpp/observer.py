@@ -9,7 +9,7 @@ reward, jump labels; all its fields and its "affordance" policy key are kept) wi
   replay only   phase () float32      index of φ (0 explore, 1 approach, 2 complete)
                 theta ()              θ_t of UMPR (Eqs. 23-28), the jump threshold of Eq. 12
                 uncertainty ()        U_t (Eq. 24)
-                entropy_scale ()      w_explore(φ)/0.5 (Eq. 2), read by `CPPAgent` per start
+                entropy_scale ()      w_explore(φ)/0.5 (Eq. 2), read by the CPP agent per imagination start
                 cpp_jump ()           the Eq. 12 decision used for zoom/labels at this step
 
 Timing. The loop calls `on_step(t)` (observers) -> `agent.policy(t)` -> `on_added(t, agent_info)`.
@@ -23,11 +23,11 @@ info["prior_recon"], info["prior_reward"]), which exist only after the policy ca
     So the policy at t acts on the phase/context computed from o_{t-1} (one step of lag; all of
     it known at t). At an episode's first step the policy gets the reset phase and c = 0.
   * The jump decision for step t (zoom and jump label, replacing LS-Imagine's lifetime
-    mean + std rule through `JumpLabeler.decision`) is Eq. 12 on M_t with the latest θ (θ_{t-1};
+    mean + std rule: `AffordanceObserver.on_step(decisions=...)`) is Eq. 12 on M_t with the latest θ (θ_{t-1};
     at an episode's first step θ_base of the reset phase), the θ stored with step t. The zoom
     becomes a label when its gain beats `regulator.jump_gate_spread`'s spread (default: 2 std of
     the one-step score change; docs/decisions.md "CPP's jump labels on every task").
-    M_t is predicted once: the pipeline's predictor is wrapped so the U-Net runs once per step.
+    M_t is predicted once: the maps go to the affordance observer with the decisions.
   * Prefill steps (no policy info) do not enter the cognition stack.
 
 Evaluation (`evaluator(n)`, a `CognitionEval`): the eval envs get a CognitionBatch of their own,
@@ -59,7 +59,7 @@ import numpy as np
 from cpp_mujoco.affordance.score import affordance_score
 from cpp_mujoco.core.interfaces import Observer
 from cpp_mujoco.cpp import CognitionBatch, CognitionConfig
-from cpp_mujoco.cpp.agent import THETA_KEY
+from cpp_mujoco.cpp.conditioning import THETA_KEY
 from cpp_mujoco.cpp.memory import context_dim, observation_rmse
 from cpp_mujoco.cpp.regulator import jump_flag
 from cpp_mujoco.envs.spec import PHASES
@@ -84,25 +84,6 @@ def _phase_index(info: dict[str, Any], n: int) -> np.ndarray | None:
 def _window_stats() -> dict[str, Any]:
     return {"steps": 0, "jumps": 0, "stored": 0, "phase_sum": np.zeros(PHASE_DIM), "observed": 0,
             "agree": 0, "gt_sum": np.zeros(PHASE_DIM), "thetas": []}
-
-
-class _OnceMaps:
-    """Predictor proxy: the maps the observer predicted for this frame batch are reused by the
-    pipeline's own `predict` call (same array object), so the U-Net runs once per step."""
-
-    def __init__(self, predictor):
-        self.inner = predictor
-        self.cached: tuple[np.ndarray, np.ndarray] | None = None
-
-    def predict(self, rgb, task, **kwargs):
-        if self.cached is not None and self.cached[0] is rgb and not kwargs:
-            maps = self.cached[1]
-            self.cached = None
-            return maps
-        return self.inner.predict(rgb, task, **kwargs)
-
-    def __getattr__(self, name):
-        return getattr(self.inner, name)
 
 
 def _begin_step(cog: CognitionBatch, observed: bool, step: dict[str, np.ndarray]) -> np.ndarray | None:
@@ -163,10 +144,9 @@ class CognitionObserver(Observer):
         self.cfg = cfg or CognitionConfig()
         self.cog = CognitionBatch(self.cfg, num_envs, embed_dim, action_dim)
         self.context_dim = context_dim(action_dim)
-        self.proxy = _OnceMaps(self.aff.pipe.predictor)
-        self.aff.pipe.predictor = self.proxy
-        for lab in self.aff.pipe.labelers:   # the gate CPP's Eq. 12 decisions pass (RegulatorConfig)
-            lab.gate_spread = self.cfg.regulator.jump_gate_spread
+        if affordance.pipe.gate_spread != self.cfg.regulator.jump_gate_spread:   # the gate Eq. 12's zooms pass
+            raise ValueError(f"the affordance observer gates zooms on the {affordance.pipe.gate_spread!r} spread; "
+                             f"cpp.regulator.jump_gate_spread is {self.cfg.regulator.jump_gate_spread!r}")
         f32 = np.float32
         self.fields = {**self.aff.fields, "wm_cond": ((PHASE_DIM,), f32),
                        "ac_cond": ((PHASE_DIM + self.context_dim,), f32),
@@ -196,11 +176,7 @@ class CognitionObserver(Observer):
         maps = np.asarray(self.aff.predictor.predict(rgb, self.aff.task))
         tol = self.cfg.regulator.center_tolerance
         decision = np.array([jump_flag(maps[i], float(handed[THETA_KEY][i]), tol) for i in range(n)], bool)
-        for lab, d in zip(self.aff.pipe.labelers, decision):
-            lab.decision = bool(d)
-        self.proxy.cached = (rgb, maps)
-        out = self.aff.on_step(step, info)
-        self.proxy.cached = None
+        out = self.aff.on_step(step, info, maps=maps, decisions=decision)
         self._maps, self._score = maps, np.asarray(affordance_score(maps), np.float64).reshape(n)
         s = self._stats
         s["steps"] += n

@@ -38,9 +38,7 @@ from .phase import PhaseConfig, PhaseController
 from .regulator import Regulator, RegulatorConfig
 from .reward import check_score_range, cognitive_reward
 
-__all__ = ["CognitionConfig", "CognitionBatch", "CognitionOutput", "CPP_AGENTS"]
-
-CPP_AGENTS = ("cpp", "cpp_no_pacc", "cpp_no_dmis", "cpp_no_umpr")
+__all__ = ["CognitionConfig", "CognitionBatch", "CognitionOutput"]
 
 
 @dataclass
@@ -63,22 +61,6 @@ class CognitionConfig:
 
     def __post_init__(self):
         self.score_range = check_score_range(self.score_range)
-
-    @classmethod
-    def for_agent(cls, agent: str = "cpp", **overrides) -> "CognitionConfig":
-        """Defaults (Table 5 + docs/design.md "CPP layer") with the ablation switches of ``agent`` applied."""
-        if agent not in CPP_AGENTS:
-            raise ValueError(f"cognition is only used by {CPP_AGENTS}, not {agent!r}")
-        cfg = cls(**overrides)
-        if agent == "cpp_no_pacc":
-            cfg.phase.fixed_phase = "approach"
-        elif agent == "cpp_no_dmis":
-            cfg.memory.enabled = False
-            cfg.phase.use_memory_term = False
-        elif agent == "cpp_no_umpr":
-            cfg.regulator.modulate = False
-        return cfg
-
 
 
 @dataclass

@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from cpp_mujoco.agents import REGISTRY
 from cpp_mujoco.evaluation.evaluate import eval_path
 from cpp_mujoco.training.config import TrainConfig
 
@@ -33,9 +34,7 @@ TASKS = ["cpp_mujoco/HarvestLog-v0", "cpp_mujoco/HarvestWater-v0", "cpp_mujoco/H
          "cpp_mujoco/ShearSheep-v0", "cpp_mujoco/MineIronOre-v0"]
 TABLE2_COLUMNS = ["Cut a tree", "Obtain water", "Obtain sand", "Obtain wool", "Mine iron ore"]
 TABLE3_COLUMNS = ["Cut tree", "Get water", "Get sand", "Get wool", "Mine iron"]
-MAIN_ROWS = [("dreamerv3", "DreamerV3"), ("ls_imagine", "LS-Imagine"), ("cpp", "CPP (Ours)")]
-ABLATION_ROWS = [("cpp", "Full CPP"), ("cpp_no_pacc", "w/o PACC"), ("cpp_no_dmis", "w/o DMIS"),
-                 ("cpp_no_umpr", "w/o UMPR")]
+MAIN_ROWS, ABLATION_ROWS = REGISTRY.table_rows()   # (agent name, row title): Tables 2-3 and Table 4
 
 # The paper's reported numbers (MineDojo), for reference with --paper: (mean, std or None).
 PAPER = {
@@ -80,7 +79,7 @@ def load_runs(paths: list[str | Path], task_defaults: bool = False) -> tuple[lis
             how = " --task-defaults" if task_defaults else ""
             warnings.append(f"{run}: no {report.name} (run `cpp-mujoco eval {run}{how}`); skipped")
             continue
-        runs.append({"path": run, "agent": cfg.run.agent, "task": cfg.env.task, "eval": json.loads(report.read_text())})
+        runs.append({"path": run, "agent": REGISTRY.label(cfg.run.agent, cfg.recipes), "task": cfg.env.task, "eval": json.loads(report.read_text())})
     if not runs and not warnings:
         warnings.append(f"no run directories (with config.json) found in {', '.join(map(str, paths))}")
     return runs, warnings

@@ -6,13 +6,13 @@
 * ``observer``            - both as the training loop's observer (`cpp_mujoco.core.interfaces.Observer`).
 * ``long_term``           - the long-term world model: jump predictor, Δ and G heads, the zoomed branch.
 * ``mixed_imagination``   - mixed long/short-term imagination and the Δ-aware λ-return.
-* ``agent``               - `LSImagineAgent` (and `DreamerV3Agent`, the core with LS-Imagine's
-                            intrinsic-reward head, the baseline that isolates the long-term machinery).
+* ``parts``               - LS-Imagine's agent parts (networks, imagination) and the agents built
+                            from them: `ls_imagine_agent`, and `intrinsic_agent` (the core with only
+                            LS-Imagine's intrinsic-reward head).
 
 See docs/ls_imagine.md.
 """
 
-from .agent import DreamerV3Agent, LSImagineAgent, VariantConfig, make_agent
 from .long_term import (
            LongTermWorldModel,
            LSImagineConfig,
@@ -26,7 +26,9 @@ from .mixed_imagination import (
            delta_lambda_return,
            mixed_imagine,
 )
+from .parts import LSImagination, intrinsic_agent, ls_imagine_agent, ls_parts
 
-__all__ = ["DreamerV3Agent", "LSImagineAgent", "VariantConfig", "make_agent", "LongTermWorldModel",
+__all__ = ["LongTermWorldModel",
            "LSImagineConfig", "affordance_channel", "with_affordance", "LSActorCritic", "LSTrajectory",
-           "decide_jump", "delta_lambda_return", "mixed_imagine"]
+           "decide_jump", "delta_lambda_return", "mixed_imagine", "LSImagination", "ls_parts", "ls_imagine_agent",
+           "intrinsic_agent"]

@@ -6,10 +6,10 @@ object decides when to zoom, flags jumps, and resolves each jump's (Delta, G) as
 Per env step, in the collection loop::
 
     p = concentration(M)                       # cpp_mujoco.affordance.score
-    if labeler.wants_zoom(p):
+    if labeler.wants_zoom(p, decision):          # decision: None (LS-Imagine's rule) or CPP's j_t
         o_z, win = zoom_observation(rgb, M); M_z = predictor.predict_zoomed(...); s_z = affordance_score(M_z)
     res = labeler.push(score=s, concentration=p, reward=r, intrinsic=r_int,
-                       zoom_score=s_z or None, centred=peak_near_centre(M))
+                       zoom_score=s_z or None, centred=peak_near_centre(M), decision=decision)
     res.index, res.jump          -> store with the step (jump head label)
     res.resolved                 -> [(index, delta, G, capped)] to write back into replay
                                     (capped: expired unreached, mask it)
@@ -22,7 +22,7 @@ Definitions (index i counts this env's pushes, across episodes, from 0):
 
 - Zoom decision: ``p_i > mean(p) + std(p)`` over this env's *earlier* pushes (lifetime running
   stats, population std; never before the first push). ``p_i`` is then added to the stats.
-  CPP replaces this rule by its own decision (:attr:`JumpLabeler.decision`, Eq. 12's j_t).
+  CPP replaces this rule by its own decision (the ``decision`` argument, Eq. 12's j_t).
 - ``is_zoomed_i``: ``s'_i >= s_i + zoomed_std * spread`` (LS-Imagine's gate, ``zoomed_std = 2``;
   ``None``: no gate, every zoom). ``spread`` (``gate_spread``) is ``"score"``, std(s) over the
   earlier pushes' scores (LS-Imagine's), or ``"step"``, the std of the earlier one-step score
@@ -117,12 +117,15 @@ class RunningStats:
 class JumpLabeler:
     """Per-env jump labels (module docstring). ``gamma`` 0.997 as the agent's discount;
     ``gate_spread`` the spread the zoomed-score gate measures the zoom gain in (``"score"``,
-    LS-Imagine's std(s), or ``"step"``, the std of one-step score changes; a CPP observer sets it)."""
+    LS-Imagine's std(s), or ``"step"``, the std of one-step score changes: CPP's
+    `RegulatorConfig.jump_gate_spread`)."""
 
     def __init__(self, gamma: float = 0.997, max_steps: int = 64, zoomed_std: float | None = 2.0,
                  gate_spread: str = "score"):
         if max_steps < 1:
             raise ValueError("max_steps must be >= 1")
+        if gate_spread not in GATE_SPREADS:
+            raise ValueError(f"unknown gate spread {gate_spread!r}; valid: {', '.join(GATE_SPREADS)}")
         self.gamma = gamma
         self.max_steps = max_steps
         self.zoomed_std = zoomed_std
@@ -135,28 +138,15 @@ class JumpLabeler:
         self.past_end = False
         self._pending: list[tuple[int, float]] = []   # (index, zoomed score) in index order
         self._u: dict[int, float] = {}                 # index -> reward + intrinsic, while needed
-        # CPP hook: an external jump decision for the next push (Eq. 12's j_t = [max M_t > θ_t],
-        # centred), replacing the mean + std zoom rule and the centre test; the zoomed-score gate
-        # still applies. Consumed by `push`; None (the default, LS-Imagine) keeps the rules above.
-        self.decision: bool | None = None
-
-    @property
-    def gate_spread(self) -> str:
-        return self._gate_spread
-
-    @gate_spread.setter
-    def gate_spread(self, spread: str) -> None:
-        if spread not in GATE_SPREADS:
-            raise ValueError(f"unknown gate spread {spread!r}; valid: {', '.join(GATE_SPREADS)}")
-        self._gate_spread = spread
 
     # ---- queries --------------------------------------------------------------------------------
-    def wants_zoom(self, concentration: float) -> bool:
-        """Whether this step's map is concentrated enough to zoom (doesn't change state)."""
+    def wants_zoom(self, concentration: float, decision: bool | None = None) -> bool:
+        """Whether this step zooms (doesn't change state): ``decision`` when given (CPP's Eq. 12
+        j_t = [max M_t > θ_t], centred), else whether its map is concentrated enough."""
         if self.past_end:
             return False
-        if self.decision is not None:
-            return bool(self.decision)
+        if decision is not None:
+            return bool(decision)
         if self.p_stats.n == 0:
             return False
         return concentration > self.p_stats.mean + self.p_stats.std
@@ -167,19 +157,20 @@ class JumpLabeler:
 
     # ---- updates --------------------------------------------------------------------------------
     def push(self, score: float, concentration: float, reward: float = 0.0, intrinsic: float = 0.0,
-             zoom_score: float | None = None, centred: bool = False) -> PushResult:
+             zoom_score: float | None = None, centred: bool = False, decision: bool | None = None) -> PushResult:
         """Record one step; see the module docstring. ``zoom_score`` (s'_t) is required exactly
-        when :meth:`wants_zoom` is true for ``concentration``, and ignored past the end."""
+        when :meth:`wants_zoom` is true for ``concentration`` and ``decision``, and ignored past the
+        end. A ``decision`` replaces the mean + std zoom rule and the centre test; the zoomed-score
+        gate still applies."""
         i = self.index
-        zoom = self.wants_zoom(concentration)
+        zoom = self.wants_zoom(concentration, decision)
         if zoom and zoom_score is None:
             raise ValueError("wants_zoom() is true for this step: pass zoom_score (s' of the zoomed map)")
         self._u[i] = float(reward) + float(intrinsic)
         resolved = self._resolve(i, float(score))
         spread = self.s_stats.std if self.gate_spread == "score" else self.ds_stats.std
         is_zoomed = bool(zoom and (self.zoomed_std is None or zoom_score >= score + self.zoomed_std * spread))
-        jump = bool(is_zoomed and (centred if self.decision is None else True))
-        self.decision = None
+        jump = bool(is_zoomed and (centred if decision is None else True))
         if is_zoomed:   # LS-Imagine resolves Δ and G for every zoomed step, centred or not
             self._pending.append((i, float(zoom_score)))
         if not self.past_end:

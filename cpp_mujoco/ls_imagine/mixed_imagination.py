@@ -1,7 +1,7 @@
 """LS-Imagine's mixed long short-term imagination and the Δ-aware lambda return
 (docs/design.md "Mixed imagination and the Δ-aware return").
 
-Imagination for training (`LSImagineAgent._imagine_rollout`), vectorised over the starts, no
+Imagination for training (`parts.LSImagination.rollout`), vectorised over the starts, no
 per-sample Python loops; every random draw comes from torch's global generator:
 
  1. Starts: the B*T posterior states of the batch and, with `zoomed_starts`, the R zoomed posteriors

@@ -60,7 +60,7 @@ class AffordanceObserver(Observer):
     def __init__(self, task: str, num_envs: int, image_shape: tuple[int, int, int], predictor=None,
                  gamma: float = 0.997, max_steps: int = 64, labels: bool = True, image_key: str = "rgb",
                  intrinsic_scale: float = INTRINSIC_SCALE, intrinsic_reward: str = "gated",
-                 intrinsic_sigma: float = SIGMA_FRAC, zoomed_std: float | None = 2.0):
+                 intrinsic_sigma: float = SIGMA_FRAC, zoomed_std: float | None = 2.0, gate_spread: str = "score"):
         from cpp_mujoco.affordance import task_index
         from cpp_mujoco.affordance.predictor import AffordancePredictor
         from cpp_mujoco.ls_imagine.pipeline import AffordancePipeline
@@ -74,7 +74,7 @@ class AffordanceObserver(Observer):
         self.pipe = AffordancePipeline(self.predictor, self.task, num_envs=num_envs, gamma=gamma,
                                        max_steps=max_steps, intrinsic_scale=intrinsic_scale,
                                        intrinsic_reward=intrinsic_reward, intrinsic_sigma=intrinsic_sigma,
-                                       zoomed_std=zoomed_std)
+                                       zoomed_std=zoomed_std, gate_spread=gate_spread)
         h, w = image_shape[:2]
         self.channel_shape = (h, w, 1)
         f32 = np.float32
@@ -100,12 +100,15 @@ class AffordanceObserver(Observer):
         return {"affordance": gym.spaces.Box(0, 255, self.channel_shape, np.uint8)}
 
     # -- per step -----------------------------------------------------------------------------
-    def on_step(self, step: dict[str, np.ndarray], info: dict[str, Any]) -> dict[str, np.ndarray]:
+    def on_step(self, step: dict[str, np.ndarray], info: dict[str, Any], maps: np.ndarray | None = None,
+                decisions: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """The step's fields; `maps` and `decisions` as `AffordancePipeline.step` takes them (CPP's
+        cognition observer passes the maps it predicted and its Eq. 12 decisions)."""
         rgb = np.asarray(step[self.image_key])
         first = np.asarray(step["is_first"], bool)
         for i in np.flatnonzero(first):
             self._end_episode(int(i))
-        out = self.pipe.step(rgb, np.asarray(step["reward"], np.float64))
+        out = self.pipe.step(rgb, np.asarray(step["reward"], np.float64), maps=maps, decisions=decisions)
         intrinsic = np.where(first, 0.0, out.intrinsic).astype(np.float32)
         self._current = out.index.copy()
         n = self.num_envs

@@ -9,6 +9,7 @@ as is or call the pieces itself.
     pipe = AffordancePipeline(AffordancePredictor.load(), task="HarvestLog-v0", num_envs=N)
     out = pipe.reset_envs(obs_rgb)                 # at reset: maps for the first frames, no reward
     out = pipe.step(obs_rgb, rewards, envs=None)   # after every env.step (rewards of that step)
+    out = pipe.step(obs_rgb, rewards, maps=M, decisions=j)   # CPP: maps it computed, Eq. 12's j_t
     out.maps (N,H,W)  out.score (N,)  out.intrinsic (N,)  out.concentration (N,)
     out.zoom (N,) bool  out.zoomed_rgb / out.zoomed_maps (N,H,W[,3], zeros where no zoom)
     out.is_zoomed (N,) bool (the zoom passed the gate)  out.zoom_intrinsic (N,) (0 where not is_zoomed)
@@ -58,7 +59,7 @@ class AffordancePipeline:
     def __init__(self, predictor, task, num_envs: int = 1, gamma: float = 0.997, max_steps: int = 64,
                  centre_frac: float = 0.5, zoom_kwargs: dict | None = None,
                  intrinsic_scale: float = INTRINSIC_SCALE, intrinsic_reward: str = "gated",
-                 intrinsic_sigma: float = SIGMA_FRAC, zoomed_std: float | None = 2.0):
+                 intrinsic_sigma: float = SIGMA_FRAC, zoomed_std: float | None = 2.0, gate_spread: str = "score"):
         self.predictor = predictor
         self.task = task
         self.num_envs = num_envs
@@ -68,7 +69,8 @@ class AffordancePipeline:
         # The intrinsic reward's own centre weighting; the score that zoom, jumps and PACC read keeps
         # the default sigma 0.5 (docs/decisions.md "`intrinsic_sigma`").
         self.intrinsic_sigma = intrinsic_sigma
-        self.labelers = [JumpLabeler(gamma=gamma, max_steps=max_steps, zoomed_std=zoomed_std)
+        self.gate_spread = gate_spread
+        self.labelers = [JumpLabeler(gamma=gamma, max_steps=max_steps, zoomed_std=zoomed_std, gate_spread=gate_spread)
                          for _ in range(num_envs)]
 
     def reset_envs(self, rgb: np.ndarray, which=None, envs=None) -> PipelineStep:
@@ -90,18 +92,26 @@ class AffordancePipeline:
             return score
         return np.asarray(affordance_score(maps, self.intrinsic_sigma)).reshape(len(maps))
 
-    def step(self, rgb: np.ndarray, rewards, envs=None) -> PipelineStep:
+    def step(self, rgb: np.ndarray, rewards, envs=None, maps: np.ndarray | None = None,
+             decisions: np.ndarray | None = None) -> PipelineStep:
+        """One step for the N envs. `maps` (N, H, W): this frame batch's maps when the caller already
+        predicted them (the U-Net then does not run again); `decisions` (N,) bool: an outside jump
+        decision per env (CPP's Eq. 12), replacing the zoom rule and centre test (`JumpLabeler.push`)."""
         rgb = np.asarray(rgb)
         n = self.num_envs
         rewards = np.asarray(rewards, dtype=np.float64).reshape(n)
-        maps = self.predictor.predict(rgb, self.task, envs=envs) if envs is not None else \
-            self.predictor.predict(rgb, self.task)
+        if maps is None:
+            maps = self.predictor.predict(rgb, self.task, envs=envs) if envs is not None else \
+                self.predictor.predict(rgb, self.task)
+        elif np.shape(maps) != rgb.shape[:3]:
+            raise ValueError(f"maps must be (N, H, W) = {rgb.shape[:3]} for these frames, got {np.shape(maps)}")
+        decided = [None] * n if decisions is None else [bool(d) for d in np.asarray(decisions).reshape(n)]
         score = np.asarray(affordance_score(maps)).reshape(n)
         conc = np.asarray(concentration(maps)).reshape(n)
         previous_best = self.intrinsic.best.copy()
         reward_score = self.intrinsic_score(maps, score)
         intrinsic = np.asarray(self.intrinsic.step(reward_score)).reshape(n)
-        zoom = np.array([lab.wants_zoom(p) for lab, p in zip(self.labelers, conc)])
+        zoom = np.array([lab.wants_zoom(p, d) for lab, p, d in zip(self.labelers, conc, decided)])
         zoomed_rgb = np.zeros_like(rgb)
         zoomed_maps = np.zeros_like(maps)
         zoom_score = np.zeros(n)
@@ -120,7 +130,7 @@ class AffordancePipeline:
         for i, lab in enumerate(self.labelers):
             res = lab.push(score=score[i], concentration=conc[i], reward=rewards[i],
                            intrinsic=intrinsic[i], zoom_score=zoom_score[i] if zoom[i] else None,
-                           centred=peak_near_centre(maps[i], self.centre_frac))
+                           centred=peak_near_centre(maps[i], self.centre_frac), decision=decided[i])
             out.is_zoomed[i], out.jump[i], out.index[i], out.past_end[i] = res.is_zoomed, res.jump, res.index, res.past_end
             out.resolved.append(res.resolved)
         # The zoomed frame's own intrinsic reward (LS-Imagine's intrinsic_on_zoomed), at the

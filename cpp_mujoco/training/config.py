@@ -34,28 +34,28 @@ from typing import Any, Iterable, Mapping
 import torch
 import yaml
 
+from cpp_mujoco.affordance.predictor import SCORE_RANGE, check_style
 from cpp_mujoco.agent.agent import resolve_precision
 from cpp_mujoco.agent.config import PRESETS, AgentConfig, preset
 from cpp_mujoco.agent.config import RUNTIME_FIELDS as AGENT_RUNTIME_FIELDS
+from cpp_mujoco.agents import REGISTRY, AgentSpec
 from cpp_mujoco.core.config import flatten, from_dict, set_path, to_dict
-from cpp_mujoco.cpp.stack import CPP_AGENTS, CognitionConfig
+from cpp_mujoco.cpp.stack import CognitionConfig
 from cpp_mujoco.envs.config import EnvConfig, short_task
 from cpp_mujoco.ls_imagine.long_term import LSImagineConfig
-from cpp_mujoco.training.agents import AGENTS
 from cpp_mujoco.training.replay import ReplayConfig
 
 # Fields a resumed run may change without being refused: they do not change what is learned.
 RUNTIME_FIELDS = ("run.steps", "run.logdir", "run.device", "run.eval_every", "run.eval_episodes",
                   "run.checkpoint_every", "run.log_every", "run.video_every", "run.progress", "run.keep_checkpoints",
                   "run.threads", "run.view", "env.vector", *(f"agent.{k}" for k in AGENT_RUNTIME_FIELDS))
-LS_AGENTS = ("ls_imagine", *CPP_AGENTS)   # the agents built on LS-Imagine's long-term branch
 
 
 @dataclass
 class RunConfig:
     """The `run` section. Its defaults are the `cpu` recipe's budget."""
 
-    agent: str = "cpp"                    # one of cpp_mujoco.training.agents.AGENTS
+    agent: str = "cpp"                    # a registered agent name (cpp_mujoco.agents.REGISTRY), or module:name
     steps: int = 100_000                  # env steps in total (summed over envs)
     seed: int = 0
     logdir: str | None = None             # default runs/<task>-<agent>-<seed>
@@ -78,8 +78,7 @@ class RunConfig:
     init_replay: bool = False
 
     def __post_init__(self):
-        if self.agent not in AGENTS:
-            raise ValueError(f"unknown agent {self.agent!r}; valid agents: {', '.join(AGENTS)}")
+        REGISTRY.resolve(self.agent)   # refuses an unknown name, listing the valid ones
         for name in ("steps", "prefill", "eval_every", "eval_episodes", "checkpoint_every", "log_every",
                      "video_every", "threads"):
             if getattr(self, name) < 0:
@@ -93,6 +92,7 @@ class RunConfig:
 @dataclass
 class TrainConfig:
     recipes: list[str] = field(default_factory=list)
+    derived: list[str] = field(default_factory=list)   # "key = value: why" for each field `resolve` derived
     run: RunConfig = field(default_factory=RunConfig)
     replay: ReplayConfig = field(default_factory=ReplayConfig)
     env: EnvConfig = field(default_factory=EnvConfig)
@@ -121,26 +121,37 @@ class TrainConfig:
         return cls.from_dict(json.loads(Path(path).read_text()))
 
 
-SECTIONS = tuple(f.name for f in dataclasses.fields(TrainConfig) if f.name != "recipes")
+SECTIONS = tuple(f.name for f in dataclasses.fields(TrainConfig) if f.name not in ("recipes", "derived"))
 
 
 # -- recipes ------------------------------------------------------------------------------------
-def recipe_names() -> tuple[str, ...]:
-    """The named recipes shipped with the package (and "auto")."""
-    files = resources.files("cpp_mujoco").joinpath("recipes").iterdir()
-    return ("auto", *sorted(f.name[:-5] for f in files if f.name.endswith(".yaml")))
+def _shared_recipe_dir():
+    return resources.files("cpp_mujoco").joinpath("recipes")
 
 
-def load_recipe(name: str) -> dict[str, Any]:
-    """A recipe's settings as dotted keys (`run.steps`, `agent.world_model.rssm.deter`, ...)."""
-    names = recipe_names()
+def recipe_names(spec: AgentSpec | None = None) -> tuple[str, ...]:
+    """The shared recipes shipped with the package (and "auto"), plus `spec`'s own."""
+    shared = sorted(f.name[:-5] for f in _shared_recipe_dir().iterdir() if f.name.endswith(".yaml"))
+    return ("auto", *shared, *(spec.recipe_names() if spec else ()))
+
+
+def load_recipe(name: str, spec: AgentSpec | None = None) -> dict[str, Any]:
+    """A recipe's settings as dotted keys (`run.steps`, `agent.world_model.rssm.deter`, ...): a
+    shared recipe, or one of `spec`'s own (an agent's recipe may not set `run.*`)."""
+    names = recipe_names(spec)
     if name not in names or name == "auto":
-        raise ValueError(f"unknown recipe {name!r}; valid recipes: {', '.join(names)}")
-    data = yaml.safe_load(resources.files("cpp_mujoco").joinpath("recipes", f"{name}.yaml").read_text()) or {}
-    settings = flatten(data)
+        owners = [s.name for s in REGISTRY.specs() if name in s.recipe_names()]
+        hint = f" ({name!r} is a recipe of {', '.join(owners)})" if owners else ""
+        raise ValueError(f"unknown recipe {name!r}{hint}; valid recipes: {', '.join(names)}")
+    own = spec is not None and name in spec.recipe_names()
+    path = spec.recipe_dir / f"{name}.yaml" if own else _shared_recipe_dir().joinpath(f"{name}.yaml")
+    settings = flatten(yaml.safe_load(path.read_text()) or {})
     bad = sorted(k for k in settings if k.partition(".")[0] not in SECTIONS or "." not in k)
     if bad:
         raise ValueError(f"recipe {name!r}: keys {bad} do not name a section's field ({', '.join(SECTIONS)})")
+    if own and any(k.startswith("run.") for k in settings):
+        raise ValueError(f"recipe {name!r} of agent {spec.name!r} sets run.* keys; an agent's recipes configure "
+                         f"its sections only")
     return settings
 
 
@@ -164,7 +175,9 @@ def check_override_key(key: str) -> None:
                      f"cpp.regulator.lambda_u{hint}")
 
 
-def _apply(section: Any, name: str, settings: Mapping[str, Any]) -> Any:
+def apply_settings(section: Any, name: str, settings: Mapping[str, Any]) -> Any:
+    """`section` (the config of section `name`) with the settings under `name.` applied, each
+    type-checked."""
     prefix = name + "."
     for key, value in settings.items():
         if key.startswith(prefix):
@@ -172,35 +185,36 @@ def _apply(section: Any, name: str, settings: Mapping[str, Any]) -> Any:
     return section
 
 
-def _uses_ls_imagine(run: RunConfig, env: EnvConfig, settings: Mapping[str, Any]) -> bool:
-    if run.agent in LS_AGENTS:
-        if settings.get("ls_imagine.intrinsic_head", True) is not True:
-            raise ValueError(f"ls_imagine.intrinsic_head=false: {run.agent} learns the affordance intrinsic "
-                             f"reward; only dreamerv3 may go without it")
-        return True
-    # dreamerv3 is plain DreamerV3, the paper's baseline; the `intrinsic` recipe
-    # (ls_imagine.intrinsic_head=true) adds LS-Imagine's affordance intrinsic reward
-    wanted = settings.get("ls_imagine.intrinsic_head", False)
-    if wanted and env.is_dmc:
-        raise ValueError(f"ls_imagine.intrinsic_head=true needs an affordance model, which dmc tasks do not have "
-                         f"({env.task}); leave it unset")
-    return bool(wanted)
+def _sections(spec: AgentSpec, env: EnvConfig, settings: Mapping[str, Any]) -> set[str]:
+    """The optional sections this run has: the agent's own, those its switches turn on."""
+    for key, want in spec.fixed.items():
+        if settings.get(key, want) != want:
+            raise ValueError(f"{key}={settings[key]!r}: agent {spec.name} requires {key}={want!r}")
+    present = set(spec.sections) | {sec for sec, key in spec.switches.items() if settings.get(key) is True}
+    if "ls_imagine" in present and env.is_dmc:
+        raise ValueError(f"{spec.name} with LS-Imagine's parts needs an affordance model, which dmc tasks do not "
+                         f"have ({env.task}); train dreamerv3 there")
+    return present
 
 
-def _cognition(run: RunConfig, env: EnvConfig, ls: LSImagineConfig, settings: Mapping[str, Any]) -> CognitionConfig:
-    """Table 5 with the agent's ablation switch; the affordance score in r^c rescaled to [0, 1] by
-    the range of the run's affordance net on its task, for UMPR (docs/decisions.md "UMPR scaled to
-    our signals") and, under `cpp.pacc=calibrated` (the default), for PACC with Eq. 15's
-    reward-weighted memory term (docs/decisions.md "PACC calibration"); then the `cpp.*` settings."""
-    from cpp_mujoco.affordance.predictor import SCORE_RANGE
-
-    cog = CognitionConfig.for_agent(run.agent)
+def _cognition(env: EnvConfig, ls: LSImagineConfig, settings: Mapping[str, Any]) -> tuple[CognitionConfig, list[str]]:
+    """Table 5 with the affordance score in r^c rescaled to [0, 1] by the range of the run's
+    affordance net on its task, for UMPR (docs/decisions.md "UMPR scaled to our signals") and,
+    under `cpp.pacc=calibrated` (the default), for PACC with Eq. 15's reward-weighted memory term
+    (docs/decisions.md "PACC calibration"); then the `cpp.*` settings (an ablation recipe's too).
+    Returns the section and what was derived, with why."""
+    cog = CognitionConfig()
     score_range = SCORE_RANGE[ls.affordance_labels][short_task(env.task)]
+    why = f"the {ls.affordance_labels} affordance net's score range on {short_task(env.task)}"
     cog.regulator.score_range = score_range
+    derived = [f"cpp.regulator.score_range = {list(score_range)}: {why} (UMPR)"]
     if settings.get("cpp.pacc", cog.pacc) == "calibrated":
         cog.score_range = score_range
         cog.memory.progress_similarity = "reward_weighted"
-    return _apply(cog, "cpp", settings)
+        derived += [f"cpp.score_range = {list(score_range)}: {why} (cpp.pacc=calibrated)",
+                    "cpp.memory.progress_similarity = reward_weighted: cpp.pacc=calibrated"]
+    derived = [d for d in derived if d.partition(" = ")[0] not in settings]   # a setting given wins
+    return apply_settings(cog, "cpp", settings), derived
 
 
 def _refuse_absent(overrides: Mapping[str, Any], section: str, what: str, allowed: set[str] = frozenset()) -> None:
@@ -211,52 +225,75 @@ def _refuse_absent(overrides: Mapping[str, Any], section: str, what: str, allowe
         raise ValueError(f"{section}.* configures {what} (got {', '.join(keys)})")
 
 
+def _agent_name(recipes: list[str], overrides: Mapping[str, Any]) -> str:
+    """run.agent from the overrides, else the last shared recipe that sets it, else the default."""
+    name = RunConfig.agent
+    for recipe in recipes:
+        name = load_recipe(recipe).get("run.agent", name)
+    return str(overrides.get("run.agent", name))
+
+
+def agent_recipe_settings(agent: str) -> dict[str, Any]:
+    """The settings of the recipes an agent name adds (a variant's: `cpp_no_dmis` -> no_dmis.yaml)."""
+    spec, recipes = REGISTRY.resolve(agent)
+    settings: dict[str, Any] = {}
+    for name in recipes:
+        settings.update(load_recipe(name, spec))
+    return settings
+
+
 def resolve(overrides: Mapping[str, Any] | None = None, recipes: Iterable[str] = ("auto",)) -> TrainConfig:
-    """The validated config of `recipes` (in order) and then `overrides` (dotted keys to values)."""
+    """The validated config of `recipes` (in order; the agent's variant recipes after them) and
+    then `overrides` (dotted keys to values). What it derives is listed in `TrainConfig.derived`."""
     overrides = dict(overrides or {})
     for key in overrides:
         check_override_key(key)
     recipes = list(recipes)
     device = detect_device(str(overrides.get("run.device", "auto")))
+    derived = [] if "run.device" in overrides else [f"run.device = {device}: run.device=auto"]
     if recipes and recipes[0] == "auto":
         recipes[0] = "paper" if device.startswith("cuda") else "cpu"
+    shared = [r for r in recipes if r in recipe_names()]
+    spec, variant_recipes = REGISTRY.resolve(_agent_name(shared, overrides))
+    recipes += [r for r in variant_recipes if r not in recipes]
     settings: dict[str, Any] = {}
     for name in recipes:
-        settings.update(load_recipe(name))
+        settings.update(load_recipe(name, spec))
     settings.update(overrides)
     settings["run.device"] = device
 
-    run = _apply(RunConfig(), "run", settings)
+    run = apply_settings(RunConfig(), "run", settings)
     if run.init_replay and not run.init_from:
         raise ValueError("run.init_replay=true carries the replay of init_from's checkpoint; set run.init_from too")
-    env = _apply(EnvConfig(), "env", settings).resolved()
-    replay = _apply(ReplayConfig(), "replay", settings).resolved(run.steps)
+    env = apply_settings(EnvConfig(), "env", settings).resolved()
+    replay = apply_settings(ReplayConfig(), "replay", settings).resolved(run.steps)
     size = settings.pop("agent.preset", "cpu")
     if size not in PRESETS:
         raise ValueError(f"unknown agent.preset {size!r}; valid: {', '.join(PRESETS)}")
-    agent = dataclasses.replace(_apply(preset(size), "agent", settings), seed=run.seed, device=device)
-    agent = dataclasses.replace(agent, precision=resolve_precision(agent.precision, torch.device(device)))
+    agent = dataclasses.replace(apply_settings(preset(size), "agent", settings), seed=run.seed, device=device)
+    precision = resolve_precision(agent.precision, torch.device(device))
+    if precision != agent.precision:
+        derived.append(f"agent.precision = {precision}: agent.precision=auto on {device}")
+    agent = dataclasses.replace(agent, precision=precision)
 
-    ls = None
-    if _uses_ls_imagine(run, env, settings):
-        if env.is_dmc:
-            raise ValueError(f"{run.agent} needs an affordance model, which dmc tasks do not have ({env.task}); "
-                             f"train dreamerv3 there")
-        ls = _apply(LSImagineConfig(), "ls_imagine", settings)
-        from cpp_mujoco.affordance.predictor import check_style
-
+    sections = _sections(spec, env, settings)
+    ls = cog = None
+    if "ls_imagine" in sections:
+        ls = apply_settings(LSImagineConfig(), "ls_imagine", settings)
         check_style(ls.affordance_labels, env.task)
     else:
         _refuse_absent(overrides, "ls_imagine", f"LS-Imagine's parts; this {run.agent} run has none",
-                       allowed={"ls_imagine.intrinsic_head"})
-    cog = None
-    if run.agent in CPP_AGENTS:
-        cog = _cognition(run, env, ls, settings)
+                       allowed=set(spec.switches.values()))
+    if "cpp" in sections:
+        cog, more = _cognition(env, ls, settings)
+        derived += more
     else:
         _refuse_absent(overrides, "cpp", f"CPP's cognition modules; agent {run.agent!r} has none")
     if run.logdir is None:
-        run.logdir = str(Path("runs") / f"{short_task(env.task)}-{run.agent}-{run.seed}")
-    return TrainConfig(recipes=recipes, run=run, replay=replay, env=env, agent=agent, ls_imagine=ls, cpp=cog)
+        run.logdir = str(Path("runs") / f"{short_task(env.task)}-{REGISTRY.label(run.agent, recipes)}-{run.seed}")
+        derived.append(f"run.logdir = {run.logdir}: runs/<task>-<agent>-<seed>")
+    return TrainConfig(recipes=recipes, derived=derived, run=run, replay=replay, env=env, agent=agent,
+                       ls_imagine=ls, cpp=cog)
 
 
 def with_overrides(cfg: TrainConfig, overrides: Mapping[str, Any]) -> TrainConfig:
@@ -278,7 +315,7 @@ def config_diff(saved: dict[str, Any], new: dict[str, Any]) -> list[str]:
     learning. `saved` is read with today's defaults for fields added since it was written."""
     a = flatten(TrainConfig.from_dict(saved).to_dict())
     b = flatten(new)
-    skip = {"recipes", *RUNTIME_FIELDS}
+    skip = {"recipes", "derived", *RUNTIME_FIELDS}
     out = []
     for path in sorted(set(a) | set(b)):
         if path in skip:

@@ -38,7 +38,7 @@ import numpy as np
 import torch
 
 from cpp_mujoco.core.actions import ActionSpec
-from cpp_mujoco.training import agents as agent_registry
+from cpp_mujoco import agents as agent_registry
 from cpp_mujoco.training import checkpoint as ckpt
 from cpp_mujoco.training import replay_files
 from cpp_mujoco.training.config import TrainConfig, config_diff

@@ -166,15 +166,16 @@ def test_actor_solves_continuous_colour_task():
 
 @pytest.mark.parametrize("agent_name", ["ls_imagine", "dreamerv3", "cpp", "cpp_no_umpr"])
 def test_variant_agents_refuse_a_box(agent_name):
-    """LS-Imagine, CPP and DreamerV3 with the intrinsic head (make_agent's "dreamerv3") act in the
+    """LS-Imagine, CPP and DreamerV3 with the intrinsic head (`intrinsic_agent`) act in the
     foragers' Discrete spaces; a Box is refused before anything is built. (The core Agent above,
     plain DreamerV3 with no ls_imagine section, is what trains continuous actions.)"""
-    from cpp_mujoco.cpp.agent import make_cpp_agent
-    from cpp_mujoco.ls_imagine.agent import make_agent, require_discrete
+    from cpp_mujoco.cpp.conditioning import cpp_agent
+    from cpp_mujoco.ls_imagine.parts import intrinsic_agent, ls_imagine_agent, require_discrete
 
-    make = make_cpp_agent if agent_name.startswith("cpp") else make_agent
+    make = {"ls_imagine": ls_imagine_agent, "dreamerv3": intrinsic_agent}.get(
+        agent_name, lambda *a: cpp_agent(*a, agent_name=agent_name))
     obs_space = gym.spaces.Dict({"rgb": gym.spaces.Box(0, 255, (SIZE, SIZE, 3), np.uint8)})
     box = gym.spaces.Box(-1.0, 1.0, (A,), np.float32)
     with pytest.raises(ValueError, match=f"the {agent_name} agent needs a Discrete action space.*plain dreamerv3"):
-        make(agent_name, obs_space, box, preset("debug"))
+        make(obs_space, box, preset("debug"))
     require_discrete(agent_name, gym.spaces.Discrete(3))   # no error

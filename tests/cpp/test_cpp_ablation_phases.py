@@ -9,8 +9,9 @@ task, so `cpp_no_dmis`'s Progress (the 20-step mean of r^c) never passes tau_exp
 import numpy as np
 import pytest
 
-from cpp_mujoco.cpp import CPP_AGENTS, CognitionBatch
+from cpp_mujoco.cpp import CognitionBatch
 from cpp_mujoco.training.config import resolve
+from cognition_configs import CPP_NAMES
 
 # mean U-Net score with phase_gt explore / complete on oracle episodes (score_range.md)
 SCORES = {"HarvestLog-v0": (0.003, 0.102), "HarvestWater-v0": (0.002, 0.228), "HarvestSand-v0": (0.011, 0.319),
@@ -38,7 +39,7 @@ def phases(agent: str, task: str, episodes: int = 2, **settings) -> list[int]:
 
 
 @pytest.mark.parametrize("task", sorted(SCORES))
-@pytest.mark.parametrize("agent", [a for a in CPP_AGENTS if a != "cpp_no_pacc"])
+@pytest.mark.parametrize("agent", [a for a in CPP_NAMES if a != "cpp_no_pacc"])
 def test_pacc_visits_every_phase_with_each_other_module_removed(agent, task):
     ph = phases(agent, task)
     assert set(ph) == {0, 1, 2}, np.bincount(ph, minlength=3)

@@ -12,9 +12,11 @@ import pytest
 import torch
 
 from cpp_mujoco.agent import preset
-from cpp_mujoco.cpp import CPP_AGENTS, CognitionConfig
-from cpp_mujoco.cpp.agent import THETA_KEY, CPPAgent
-from cpp_mujoco.cpp.agent import make_cpp_agent as make_agent
+from cpp_mujoco.cpp import CognitionConfig
+from cognition_configs import CPP_NAMES, cognition
+
+from cpp_mujoco.agent import Agent
+from cpp_mujoco.cpp.conditioning import THETA_KEY, cpp_agent
 from cpp_mujoco.cpp.memory import context_dim
 
 SIZE, B, T, A = 16, 2, 8, 12
@@ -30,8 +32,8 @@ def config():
 
 
 @pytest.fixture(scope="module")
-def agent() -> CPPAgent:
-    return make_agent("cpp", space(), gym.spaces.Discrete(A), config())
+def agent() -> Agent:
+    return cpp_agent(space(), gym.spaces.Discrete(A), config())
 
 
 def batch(agent, seed: int = 0, scale: float | None = None) -> dict[str, np.ndarray]:
@@ -48,9 +50,9 @@ def test_config_dims(agent):
     assert cfg.world_model.rssm.cond_dim == 3
     conditioned = {h.name for h in cfg.world_model.heads if h.conditioned}
     assert {"reward", "intrinsic"} <= conditioned
-    assert agent.context_dim == context_dim(A) == 2 * A + 8   # fixed: not the embedding size
-    assert cfg.behavior.cond_dim == 3 + agent.context_dim
-    assert agent.agent_name == "cpp" and isinstance(agent, CPPAgent)
+    assert agent.parts.identity["cpp"]["context_dim"] == context_dim(A) == 2 * A + 8   # fixed: not the embedding size
+    assert cfg.behavior.cond_dim == 3 + context_dim(A)
+    assert agent.parts.identity["agent"] == "cpp" and agent.parts.predict
 
 
 def test_wm_cond_reaches_prior_reward_heads_and_decoder(agent):
@@ -110,7 +112,7 @@ def test_imagination_ignores_the_stored_theta(agent):
     LS-Imagine's 0.5, whatever θ_t the batch stores (θ_t stays in replay for the viewer)."""
     from cpp_mujoco.cpp.observer import COG_FIELDS
 
-    assert THETA_KEY in COG_FIELDS and agent.variant.ls.jump_threshold == 0.5
+    assert THETA_KEY in COG_FIELDS and agent.parts.imagination.ls.jump_threshold == 0.5
     data = agent.wm.preprocess(agent.to_torch(batch(agent)))
     with torch.no_grad():
         _, post, _ = agent.wm.loss(data)
@@ -135,7 +137,7 @@ def test_trains_with_conditioning(agent):
 
 
 def test_ablation_configs():
-    cfgs = {name: CognitionConfig.for_agent(name) for name in CPP_AGENTS}
+    cfgs = {name: cognition(name) for name in CPP_NAMES}
     full = cfgs["cpp"]
     assert full.phase.fixed_phase in (None, "") and full.memory.enabled and full.regulator.modulate
     assert cfgs["cpp_no_pacc"].phase.fixed_phase == "approach"
@@ -144,9 +146,9 @@ def test_ablation_configs():
     assert cfgs["cpp_no_dmis"].regulator.modulate and cfgs["cpp_no_dmis"].phase.fixed_phase == full.phase.fixed_phase
     assert not cfgs["cpp_no_umpr"].regulator.modulate and cfgs["cpp_no_umpr"].memory.enabled
     # Every ablation agent builds with the same networks as cpp and keeps its name.
-    for name in CPP_AGENTS[1:]:
-        a = make_agent(name, space(), gym.spaces.Discrete(A), config())
-        assert a.agent_name == name and a.config.behavior.cond_dim == 3 + a.context_dim
+    for name in CPP_NAMES[1:]:
+        a = cpp_agent(space(), gym.spaces.Discrete(A), config(), agent_name=name)
+        assert a.parts.identity["agent"] == name and a.config == cpp_agent(space(), gym.spaces.Discrete(A), config()).config
 
 
 def test_prior_reward_is_the_extrinsic_head_only(agent):

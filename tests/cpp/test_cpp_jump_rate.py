@@ -89,7 +89,8 @@ def labels_per_1000(observer, episodes, cognition: bool) -> float:
 
 def cpp_observer(predictor, **settings):
     cfg = resolve({"run.agent": "cpp", "env.task": f"cpp_mujoco/{TASK}", **settings}, ["debug"]).cpp
-    return CognitionObserver(AffordanceObserver(TASK, 1, (64, 64, 3), predictor=predictor), 1, 8, 12, cfg)
+    aff = AffordanceObserver(TASK, 1, (64, 64, 3), predictor=predictor, gate_spread=cfg.regulator.jump_gate_spread)
+    return CognitionObserver(aff, 1, 8, 12, cfg)
 
 
 def test_cpp_labels_sand_at_ls_imagines_rate(episodes, predictor):

@@ -8,10 +8,11 @@ import numpy as np
 import pytest
 
 from cpp_mujoco.cpp import CognitionConfig
-from cpp_mujoco.cpp.agent import THETA_KEY
+from cpp_mujoco.cpp.conditioning import THETA_KEY
 from cpp_mujoco.cpp.observer import CognitionObserver
 from cpp_mujoco.ls_imagine.jump_labels import JumpLabeler
 from cpp_mujoco.ls_imagine.observer import AffordanceObserver
+from cognition_configs import cognition
 
 SIZE = 8
 
@@ -21,13 +22,11 @@ def test_zoomed_gate_is_inclusive():
     lab = JumpLabeler()
     lab.push(score=0.0, concentration=0.0)
     lab.push(score=1.0, concentration=0.0)        # s history (0, 1): mean .5, population std .5
-    lab.decision = True
-    res = lab.push(score=0.25, concentration=0.0, zoom_score=1.25)   # 1.25 >= .25 + 2 * .5
+    res = lab.push(score=0.25, concentration=0.0, zoom_score=1.25, decision=True)   # 1.25 >= .25 + 2 * .5
     assert res.is_zoomed and res.jump
-    lab.decision = True
     # s history (0, 1, .25): mean 5/12, std sqrt(((5/12)^2 + (7/12)^2 + (1/6)^2) / 3) = .42492
     std = np.sqrt(((5 / 12) ** 2 + (7 / 12) ** 2 + (1 / 6) ** 2) / 3)
-    res = lab.push(score=0.25, concentration=0.0, zoom_score=0.25 + 2 * std - 1e-6)
+    res = lab.push(score=0.25, concentration=0.0, zoom_score=0.25 + 2 * std - 1e-6, decision=True)
     assert res.zoom and not res.is_zoomed and not res.jump
 
 
@@ -35,13 +34,11 @@ def test_step_gate_measures_the_gain_in_one_step_score_changes():
     lab = JumpLabeler(gate_spread="step")
     for s in (0.0, 0.1, 0.3):                     # changes 0.1, 0.2: population std 0.05
         lab.push(score=s, concentration=0.0)
-    lab.decision = True
-    res = lab.push(score=0.3, concentration=0.0, zoom_score=0.4)       # 0.4 >= 0.3 + 2 * 0.05
+    res = lab.push(score=0.3, concentration=0.0, zoom_score=0.4, decision=True)       # 0.4 >= 0.3 + 2 * 0.05
     assert res.is_zoomed and res.jump
     # changes 0.1, 0.2, 0.0: std sqrt(2/300); LS-Imagine's std(s) of (0, .1, .3, .3) would be 0.13
     std = np.sqrt(((0.1 - 0.1) ** 2 + (0.2 - 0.1) ** 2 + (0.0 - 0.1) ** 2) / 3)
-    lab.decision = True
-    res = lab.push(score=0.3, concentration=0.0, zoom_score=0.3 + 2 * std - 1e-6)
+    res = lab.push(score=0.3, concentration=0.0, zoom_score=0.3 + 2 * std - 1e-6, decision=True)
     assert res.zoom and not res.is_zoomed
     # an episode boundary is not a score change: the next episode's first push adds none
     lab.flush_episode_end()
@@ -58,20 +55,22 @@ def test_step_gate_measures_the_gain_in_one_step_score_changes():
         JumpLabeler(gate_spread="range")
 
 
-def test_the_observer_gives_its_labelers_cpps_gate():
+def test_the_observer_refuses_an_affordance_observer_with_another_gate():
     assert _observer([np.zeros((SIZE, SIZE))]).aff.pipe.labelers[0].gate_spread == "step"
-    cfg = CognitionConfig.for_agent("cpp")
+    cfg = cognition("cpp")
     cfg.regulator.jump_gate_spread = "score"
     assert _observer([np.zeros((SIZE, SIZE))], cfg).aff.pipe.labelers[0].gate_spread == "score"
+    aff = AffordanceObserver("HarvestLog-v0", 1, (SIZE, SIZE, 3), predictor=_Maps([]))   # LS-Imagine's gate
+    with pytest.raises(ValueError, match="jump_gate_spread is 'step'"):
+        CognitionObserver(aff, 1, 4, 12, cognition("cpp"))
 
 
 def test_decision_makes_no_zoom_past_the_end():
     lab = JumpLabeler()
     lab.push(score=0.1, concentration=0.1)
     lab.mark_episode_end()
-    lab.decision = True
-    assert not lab.wants_zoom(0.0)
-    res = lab.push(score=0.1, concentration=0.0)  # no zoom_score needed: no zoom past the end
+    assert not lab.wants_zoom(0.0, decision=True)
+    res = lab.push(score=0.1, concentration=0.0, decision=True)  # no zoom_score needed: no zoom past the end
     assert res.past_end and not res.zoom and not res.jump and lab.pending == []
 
 
@@ -98,8 +97,10 @@ def _map(background, peak, where):
 
 
 def _observer(maps, cfg=None):
-    aff = AffordanceObserver("HarvestLog-v0", 1, (SIZE, SIZE, 3), predictor=_Maps(maps))
-    return CognitionObserver(aff, 1, 4, 12, cfg or CognitionConfig.for_agent("cpp"))
+    cfg = cfg or cognition("cpp")
+    aff = AffordanceObserver("HarvestLog-v0", 1, (SIZE, SIZE, 3), predictor=_Maps(maps),
+                             gate_spread=cfg.regulator.jump_gate_spread)
+    return CognitionObserver(aff, 1, 4, 12, cfg)
 
 
 def _run(obs, firsts, rewards, actions, rng):
@@ -139,7 +140,7 @@ def test_jump_decision_reads_the_latest_theta_and_reaches_the_labels():
 
 
 def test_episode_boundary_commits_the_last_step_and_hands_the_reset_phase():
-    cfg = CognitionConfig.for_agent("cpp")
+    cfg = cognition("cpp")
     cfg.memory.tau_0, cfg.memory.tau_beta = -1.0, 1.0    # every committed step enters the episodic memory
     zero = np.zeros((SIZE, SIZE), np.float32)              # score 0: r^c = r
     obs = _observer([zero] * 4, cfg)

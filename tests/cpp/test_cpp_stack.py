@@ -5,6 +5,8 @@ import numpy as np
 import pytest
 
 from cpp_mujoco.core.config import from_dict, to_dict
+from cognition_configs import cognition
+
 from cpp_mujoco.cpp import (
     APPROACH,
     EXPLORE,
@@ -39,15 +41,13 @@ def same(o1, o2):
         np.testing.assert_array_equal(getattr(o1, k), getattr(o2, k), err_msg=k)
 
 
-def test_for_agent_switches():
-    assert CognitionConfig.for_agent("cpp").phase.fixed_phase is None
-    assert CognitionConfig.for_agent("cpp_no_pacc").phase.fixed_phase == "approach"
-    c = CognitionConfig.for_agent("cpp_no_dmis")
+def test_ablation_recipes_switch_their_module_off():
+    assert cognition("cpp") == CognitionConfig()
+    assert cognition("cpp_no_pacc").phase.fixed_phase == "approach"
+    c = cognition("cpp_no_dmis")
     assert not c.memory.enabled and not c.phase.use_memory_term
-    assert not CognitionConfig.for_agent("cpp_no_umpr").regulator.modulate
-    with pytest.raises(ValueError):
-        CognitionConfig.for_agent("dreamerv3")
-    c2 = from_dict(CognitionConfig, to_dict(CognitionConfig.for_agent("cpp_no_dmis")))
+    assert not cognition("cpp_no_umpr").regulator.modulate
+    c2 = from_dict(CognitionConfig, to_dict(cognition("cpp_no_dmis")))
     assert c2 == c
 
 
@@ -144,7 +144,7 @@ def test_shared_episodic_memory():
 
 
 def test_ablation_no_dmis_context_zero():
-    b = CognitionBatch(CognitionConfig.for_agent("cpp_no_dmis"), N, D, A)
+    b = CognitionBatch(cognition("cpp_no_dmis"), N, D, A)
     outs = run(b, np.random.default_rng(6), 60)
     assert all((o.context == 0).all() for o in outs)
     assert all(m.episodic.size == 0 for m in b.memory)
@@ -155,11 +155,11 @@ def test_ablation_no_dmis_context_zero():
 
 
 def test_ablation_no_pacc_and_no_umpr():
-    b = CognitionBatch(CognitionConfig.for_agent("cpp_no_pacc"), N, D, A)
+    b = CognitionBatch(cognition("cpp_no_pacc"), N, D, A)
     outs = run(b, np.random.default_rng(7), 80)
     assert all((o.phase == APPROACH).all() for o in outs)
     assert all(np.allclose(o.entropy_scale, 1.0) for o in outs)
-    b = CognitionBatch(CognitionConfig.for_agent("cpp_no_umpr"), N, D, A)
+    b = CognitionBatch(cognition("cpp_no_umpr"), N, D, A)
     for o in run(b, np.random.default_rng(8), 80):
         np.testing.assert_allclose(o.theta, np.array([0.5, 0.6, 0.7])[o.phase])
 

@@ -10,7 +10,7 @@ from pathlib import Path
 PACKAGE = Path(__file__).resolve().parents[2] / "cpp_mujoco"
 
 # Bottom to top. A module may import its own package and any package listed before it.
-LAYERS = ("core", "envs", "assets", "affordance", "agent", "ls_imagine", "cpp", "training", "evaluation",
+LAYERS = ("core", "envs", "assets", "affordance", "agent", "ls_imagine", "cpp", "agents", "training", "evaluation",
           "viewer", "cli")
 # The package root only registers the tasks (`import cpp_mujoco` makes gym.make work); it counts as
 # part of envs.

@@ -121,21 +121,16 @@ def test_cap_expires_the_label_after_max_steps():
 # ------------------------------------------------------------------ CPP's decision (Eq. 12)
 def test_decision_replaces_the_zoom_rule_and_the_centre_test_but_not_the_gate():
     lab = JumpLabeler()
-    lab.decision = True
-    assert lab.wants_zoom(0.0)                                  # no history, no concentration: zooms
-    res = lab.push(score=0.1, concentration=0.0, zoom_score=0.2, centred=False)
+    assert lab.wants_zoom(0.0, decision=True)                   # no history, no concentration: zooms
+    res = lab.push(score=0.1, concentration=0.0, zoom_score=0.2, centred=False, decision=True)
     assert res.zoom and res.is_zoomed and res.jump              # s std 0: 0.2 >= 0.1; centre not asked
-    assert lab.decision is None                                 # consumed by one push
     lab.push(score=0.3, concentration=0.0)                      # s history [0.1, 0.3]: std 0.1
-    lab.decision = True
-    res = lab.push(score=0.2, concentration=0.0, zoom_score=0.39, centred=True)
+    res = lab.push(score=0.2, concentration=0.0, zoom_score=0.39, centred=True, decision=True)
     assert res.zoom and not res.is_zoomed and not res.jump      # 0.39 < 0.2 + 2 * 0.1: gated
-    lab.decision = True
-    res = lab.push(score=0.2, concentration=0.0, zoom_score=0.41)
+    res = lab.push(score=0.2, concentration=0.0, zoom_score=0.41, decision=True)
     assert res.jump and lab.pending == [3]                      # index 0 resolved at index 1 (0.3 > 0.2)
-    lab.decision = False
-    assert not lab.wants_zoom(100.0)                            # False: no zoom, whatever the concentration
-    res = lab.push(score=0.2, concentration=100.0)
+    assert not lab.wants_zoom(100.0, decision=False)            # False: no zoom, whatever the concentration
+    res = lab.push(score=0.2, concentration=100.0, decision=False)
     assert not res.zoom and not res.jump
 
 
@@ -143,8 +138,7 @@ def test_decision_without_gate_is_the_jump():
     lab = JumpLabeler(zoomed_std=None)
     lab.push(score=0.1, concentration=0.0)
     lab.push(score=0.3, concentration=0.0)
-    lab.decision = True
-    res = lab.push(score=0.2, concentration=0.0, zoom_score=0.0)   # a zoom that shows less: still a jump
+    res = lab.push(score=0.2, concentration=0.0, zoom_score=0.0, decision=True)   # a zoom that shows less: still a jump
     assert res.zoom and res.is_zoomed and res.jump
 
 
@@ -181,10 +175,9 @@ def test_observer_writes_reached_labels_and_masks_expired_ones():
     replay = _Replay(len(scores))
     stored = []
     for t in range(len(scores)):
-        obs.pipe.labelers[0].decision = t in (2, 5)
         step = {"rgb": np.full((1, 8, 8, 3), 128, np.uint8), "is_first": np.array([t == 0]),
                 "reward": np.zeros(1, np.float32)}
-        stored.append(obs.on_step(step, {}))
+        stored.append(obs.on_step(step, {}, decisions=np.array([t in (2, 5)])))
         obs.on_added(np.array([t]), step, None, replay)
     assert [int(f["jump"][0]) for f in stored] == [0, 0, 1, 0, 0, 1, 0, 0, 0, 0]
     np.testing.assert_array_equal(replay.data["long_mask"], [0, 0, 1, 0, 0, 0, 0, 0, 0, 0])

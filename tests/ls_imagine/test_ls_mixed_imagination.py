@@ -13,7 +13,7 @@ import ls_batches
 import torch
 
 from cpp_mujoco.agent import preset
-from cpp_mujoco.ls_imagine.agent import VariantConfig, make_agent
+from cpp_mujoco.ls_imagine.parts import ls_imagine_agent
 from cpp_mujoco.ls_imagine.long_term import ZoomedPosterior
 from cpp_mujoco.ls_imagine.mixed_imagination import BATCH_START, BRANCH, ZOOMED_START, mixed_imagine
 
@@ -30,7 +30,7 @@ def agent(one_torch_thread):
                                                                                        cond_dim=WM_COND)),
         behavior=dataclasses.replace(cfg.behavior, horizon=H, cond_dim=AC_COND))
     space = gym.spaces.Dict({"rgb": gym.spaces.Box(0, 255, (SIZE, SIZE, 3), np.uint8)})
-    return make_agent("ls_imagine", space, gym.spaces.Discrete(A), VariantConfig(core=cfg))
+    return ls_imagine_agent(space, gym.spaces.Discrete(A), cfg)
 
 
 def batch(seed: int = 0) -> dict[str, np.ndarray]:
@@ -55,15 +55,16 @@ def indicator_along(feat, data, rows) -> torch.Tensor:
 @contextlib.contextmanager
 def forced_heads(agent, **changes):
     """P_jump = indicator_of(f), P_end = 0, and the agent's LS config with `changes`."""
-    wm, variant = agent.wm, agent.variant
+    wm, imagination = agent.wm, agent.parts.imagination
+    ls = imagination.ls
     wm.jump_prob = indicator_of
     wm.continue_prob = lambda feat, cond=None: torch.ones(feat.shape[:-1])
-    agent.variant = dataclasses.replace(variant, ls=dataclasses.replace(variant.ls, **changes))
+    imagination.ls = dataclasses.replace(ls, **changes)
     try:
         yield
     finally:
         del wm.jump_prob, wm.continue_prob  # back to the class's methods
-        agent.variant = variant
+        imagination.ls = ls
 
 
 def posteriors(agent, seed: int = 0):
@@ -183,7 +184,8 @@ def test_each_sequence_branches_at_most_once_at_its_argmax_where_the_rule_holds(
 def test_one_update_with_all_three_on(agent):
     """agent.train: the world model's zoomed posteriors start imagination, jumps are drawn and
     sequences branch, and the update's metrics count them."""
-    assert (agent.variant.ls.jump_prob, agent.variant.ls.zoomed_starts, agent.variant.ls.branch_sequences) \
+    ls = agent.parts.imagination.ls
+    assert (ls.jump_prob, ls.zoomed_starts, ls.branch_sequences) \
         == (0.7, True, True)  # LS-Imagine's defaults
     data = batch(1)
     wm = agent.wm

@@ -10,7 +10,8 @@ import torch
 
 from cpp_mujoco.agent import preset
 from cpp_mujoco.agent.rssm import Latent, kl_loss
-from cpp_mujoco.ls_imagine.agent import LSImagineAgent, VariantConfig, make_agent
+from cpp_mujoco.agent import Agent
+from cpp_mujoco.ls_imagine.parts import intrinsic_agent, ls_imagine_agent
 from cpp_mujoco.ls_imagine.long_term import LSImagineConfig
 from cpp_mujoco.ls_imagine.mixed_imagination import mixed_imagine
 
@@ -34,8 +35,8 @@ def ls_batch(seed: int = 0, jump_rate: float = 0.5, wm_cond: int = 0, ac_cond: i
 
 
 @pytest.fixture(scope="module")
-def agent() -> LSImagineAgent:
-    return make_agent("ls_imagine", space(), gym.spaces.Discrete(A), config())
+def agent() -> Agent:
+    return ls_imagine_agent(space(), gym.spaces.Discrete(A), config())
 
 
 def wm_grads(agent, batch):
@@ -128,8 +129,7 @@ def test_zoomed_row_weighs_like_an_ordinary_row(agent):
     assert total.item() == pytest.approx(want.item(), rel=1e-5)
     assert m["weight/zoomed"].item() == pytest.approx(r / (n + r))
     # long_term_branch_weight scales the branch terms and nothing else.
-    half = make_agent("ls_imagine", space(), gym.spaces.Discrete(A),
-                      VariantConfig(core=config(), ls=LSImagineConfig(long_term_branch_weight=0.5)))
+    half = ls_imagine_agent(space(), gym.spaces.Discrete(A), config(), LSImagineConfig(long_term_branch_weight=0.5))
     half.wm.load_state_dict(wm.state_dict())
     torch.manual_seed(0)
     with torch.no_grad():
@@ -167,7 +167,7 @@ def test_long_term_loss_routes_to_jump_action(agent):
 
 
 def test_long_term_prior_learns_zoomed_posterior():
-    agent = make_agent("ls_imagine", space(False), gym.spaces.Discrete(A), config())
+    agent = ls_imagine_agent(space(False), gym.spaces.Discrete(A), config())
     wm = agent.wm
     data = wm.preprocess(agent.to_torch(ls_batch(4, jump_rate=1.0)))
     with torch.no_grad():
@@ -218,7 +218,7 @@ def _forced_imagination(agent, p_jump, p_end, delta=4.0, g=0.25):
         for k, f in fakes.items():
             setattr(wm, k, f)
         start = wm.rssm.initial(n)
-        out = mixed_imagine(wm, start, policy, p_jump.shape[0], threshold=agent.variant.ls.jump_threshold)
+        out = mixed_imagine(wm, start, policy, p_jump.shape[0], threshold=agent.parts.imagination.ls.jump_threshold)
     finally:
         for k in fakes:
             delattr(wm, k)  # back to the class's methods
@@ -240,13 +240,12 @@ def test_mixed_imagination_jumps_exactly_where_rule_holds(agent):
 
 
 def test_ls_imagine_trains_end_to_end_and_round_trips():
-    variant = VariantConfig(core=config(), ls=LSImagineConfig(jump_threshold=-1.0, jump_prob=1.0))  # always jump
-    cfg = variant.core
+    ls = LSImagineConfig(jump_threshold=-1.0, jump_prob=1.0)  # always jump
+    cfg = config()
     cfg = dataclasses.replace(cfg, world_model=dataclasses.replace(
         cfg.world_model, rssm=dataclasses.replace(cfg.world_model.rssm, cond_dim=3)),
         behavior=dataclasses.replace(cfg.behavior, cond_dim=5))
-    variant = dataclasses.replace(variant, core=cfg)
-    agent = make_agent("ls_imagine", space(), gym.spaces.Discrete(A), variant)
+    agent = ls_imagine_agent(space(), gym.spaces.Discrete(A), cfg, ls)
     batch = ls_batch(5, wm_cond=3, ac_cond=5)
     for _ in range(2):
         metrics = agent.train(batch)
@@ -264,38 +263,36 @@ def test_ls_imagine_trains_end_to_end_and_round_trips():
     assert frames["rgb"].shape == (B, 5, SIZE, SIZE, 3) and frames["affordance"].shape == (B, 5, SIZE, SIZE, 1)
 
     # Another seed only picked other initial weights, which the checkpoint replaces.
-    reseeded = dataclasses.replace(variant, core=dataclasses.replace(cfg, seed=1))
-    other = make_agent("ls_imagine", space(), gym.spaces.Discrete(A), reseeded)
+    other = ls_imagine_agent(space(), gym.spaces.Discrete(A), dataclasses.replace(cfg, seed=1), ls)
     other.load_state_dict(agent.state_dict())
     for (k, p), (_, q) in zip(agent.wm.state_dict().items(), other.wm.state_dict().items()):
         torch.testing.assert_close(p, q, msg=k)
     torch.manual_seed(0)
     again, _, _ = other.policy(obs, mode="mode")
     np.testing.assert_array_equal(action, again)
-    changed = make_agent("ls_imagine", space(), gym.spaces.Discrete(A),
-                         dataclasses.replace(variant, ls=LSImagineConfig(jump_threshold=0.6)))
+    changed = ls_imagine_agent(space(), gym.spaces.Discrete(A), cfg, LSImagineConfig(jump_threshold=0.6))
     with pytest.raises(ValueError, match="jump_threshold"):
         changed.load_state_dict(agent.state_dict())
 
 
 def test_dreamerv3_variant_with_optional_intrinsic_head():
-    plain = make_agent("dreamerv3", space(), gym.spaces.Discrete(A), config())
+    plain = Agent(space(), gym.spaces.Discrete(A), config())
     assert set(plain.wm.heads) == {"reward", "cont"} and "affordance" not in plain.obs_space.spaces
-    intr = make_agent("dreamerv3", space(), gym.spaces.Discrete(A), VariantConfig(core=config(), intrinsic_head=True))
+    intr = intrinsic_agent(space(), gym.spaces.Discrete(A), config())
     assert set(intr.wm.heads) == {"reward", "cont", "intrinsic"} and intr.wm.head_cfgs["intrinsic"].imagined_reward
     batch = {k: v for k, v in ls_batch(6).items() if k in ("rgb", "inventory", "action", "reward", "is_first",
                                                            "is_terminal", "intrinsic")}
     metrics = intr.train(batch)
     assert np.isfinite(metrics["loss/intrinsic"])
-    with pytest.raises(ValueError):
-        make_agent("cpp", space(), gym.spaces.Discrete(A), config())
+    with pytest.raises(ValueError, match="Discrete action space"):
+        intrinsic_agent(space(), gym.spaces.Box(-1, 1, (3,)), config())
 
 
 def test_zoomed_posterior_trains_the_heads_with_jump_target_zero():
     """LS-Imagine's long-term branch: the single-state heads also learn on the zoomed posterior s'_t,
     with the step's own reward and continue targets, the zoomed frame's intrinsic reward
     (intrinsic_on_zoomed) and jump = 0 (not the step's jump = 1); Δ and G read [f_t, f'_t]."""
-    agent = make_agent("ls_imagine", space(), gym.spaces.Discrete(A), config())
+    agent = ls_imagine_agent(space(), gym.spaces.Discrete(A), config())
     wm = agent.wm
     for name in ("jump", "intrinsic"):     # heads that do not predict one constant everywhere
         for p in wm.heads[name].parameters():

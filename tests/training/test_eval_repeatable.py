@@ -11,8 +11,8 @@ import pytest
 import torch
 
 from cpp_mujoco.affordance.predictor import AffordancePredictor
-from cpp_mujoco.cpp.agent import CPPAgent
-from cpp_mujoco.training import agents as agent_registry
+from cpp_mujoco import agents as agent_registry
+from cpp_mujoco.agent import Agent
 from cpp_mujoco.training.config import resolve
 from cpp_mujoco.training.envs import eval_seeds, make_task_env, space_of
 from cpp_mujoco.training.episodes import run_episodes
@@ -80,14 +80,14 @@ def test_cpp_maps_come_from_one_prediction_per_step(monkeypatch):
         rows.append(len(rgb_batch))
         return np.asarray(rgb_batch, np.float32).mean(-1) / 255.0
 
-    policy = CPPAgent.policy
+    policy = Agent.policy
 
     def counted(self, obs, *args, **kwargs):
         steps.append(len(obs["is_first"]))
         return policy(self, obs, *args, **kwargs)
 
     monkeypatch.setattr(AffordancePredictor, "predict", grey)
-    monkeypatch.setattr(CPPAgent, "policy", counted)
+    monkeypatch.setattr(Agent, "policy", counted)
     actions, outcomes = play("cpp", 1)
     assert rows == steps and set(rows) == {1}
     rows.clear(), steps.clear()

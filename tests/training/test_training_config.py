@@ -7,7 +7,7 @@ import pytest
 
 from cpp_mujoco.cli import main
 from cpp_mujoco.core.config import parse_value
-from cpp_mujoco.training.agents import AGENTS
+from cpp_mujoco.agents import REGISTRY
 from cpp_mujoco.training.config import (
     TrainConfig,
     config_diff,
@@ -32,14 +32,18 @@ def test_defaults_with_no_flags(capsys):
     assert run["device"] in ("cpu", "cuda") and cfg["recipes"] == ["paper" if run["device"] == "cuda" else "cpu"]
     assert cfg["agent"]["preset"] == cfg["recipes"][0]
     assert run["logdir"] == "runs/HarvestLog-v0-cpp-0"
-    assert set(cfg) == {"recipes", "run", "replay", "env", "agent", "ls_imagine", "cpp"}
+    assert set(cfg) == {"recipes", "derived", "run", "replay", "env", "agent", "ls_imagine", "cpp"}
+    # what resolve derived, each with why: the device, the score ranges of calibrated PACC, the logdir
+    derived = {d.partition(" = ")[0] for d in cfg["derived"]}
+    assert {"run.device", "cpp.score_range", "cpp.regulator.score_range", "cpp.memory.progress_similarity",
+            "run.logdir"} <= derived
 
 
 @pytest.mark.parametrize("args, expected", [
     (["--task", "NoSuchTask-v0"], ["unknown task", "cpp_mujoco/HarvestLog-v0", "cpp_mujoco/MineIronOre-v0",
                                    "dmc/"]),
     (["--task", "dmc/cartpole-flying"], ["unknown dm_control task", "dmc/cartpole-swingup"]),
-    (["--agent", "ppo"], ["unknown agent 'ppo'", *AGENTS]),
+    (["--agent", "ppo"], ["unknown agent 'ppo'", *REGISTRY.names()]),
     (["--preset", "huge"], ["unknown recipe 'huge'", "debug", "cpu", "paper", "shaped"]),
     (["--configs", "shaped", "stage_far"], ["unknown recipe 'stage_far'", "stage_close", "stage_mid"]),
     (["--set", "stepz=3"], ["unknown config key 'stepz'", "run.steps"]),
@@ -127,7 +131,7 @@ def test_a_config_of_the_old_flat_format_is_refused_with_the_reason():
 
 
 def test_the_agent_list_is_the_paper_s():
-    assert AGENTS == ("dreamerv3", "ls_imagine", "cpp", "cpp_no_pacc", "cpp_no_dmis", "cpp_no_umpr")
+    assert REGISTRY.names() == ("dreamerv3", "ls_imagine", "cpp", "cpp_no_pacc", "cpp_no_dmis", "cpp_no_umpr")
 
 
 def test_dreamerv3_is_plain_and_the_intrinsic_variant_is_a_named_recipe():
@@ -135,7 +139,7 @@ def test_dreamerv3_is_plain_and_the_intrinsic_variant_is_a_named_recipe():
     intrinsic head, no affordance observer); LS-Imagine's intrinsic reward is `--configs intrinsic`."""
     import gymnasium as gym
 
-    from cpp_mujoco.training.agents import build
+    from cpp_mujoco.agents import build
 
     plain = resolve({"run.agent": "dreamerv3"}, ["debug"])
     assert plain.ls_imagine is None and plain.cpp is None
@@ -149,7 +153,7 @@ def test_dreamerv3_is_plain_and_the_intrinsic_variant_is_a_named_recipe():
     assert resolve({"run.agent": "dreamerv3", "env.task": "dmc/cartpole-swingup"}).ls_imagine is None
     with pytest.raises(ValueError, match="affordance model"):
         resolve({"run.agent": "dreamerv3", "env.task": "dmc/cartpole-swingup", "ls_imagine.intrinsic_head": True})
-    with pytest.raises(ValueError, match="only dreamerv3 may go without it"):
+    with pytest.raises(ValueError, match="agent ls_imagine requires ls_imagine.intrinsic_head=True"):
         resolve({"run.agent": "ls_imagine", "ls_imagine.intrinsic_head": False})
     with pytest.raises(ValueError, match="train dreamerv3 there"):
         resolve({"run.agent": "cpp", "env.task": "dmc/cartpole-swingup"})
@@ -158,7 +162,7 @@ def test_dreamerv3_is_plain_and_the_intrinsic_variant_is_a_named_recipe():
 def test_intrinsic_scale_and_label_style_reach_the_affordance_observer():
     import gymnasium as gym
 
-    from cpp_mujoco.training.agents import affordance_observer
+    from cpp_mujoco.agents.observers import affordance_observer
 
     obs_space = gym.spaces.Dict({"rgb": gym.spaces.Box(0, 255, (64, 64, 3), np.uint8)})
     cfg = resolve({"run.agent": "dreamerv3", "ls_imagine.intrinsic_scale": 1.0,
@@ -278,7 +282,7 @@ def test_ls_imagine_and_cpp_sections_are_run_config():
     built agent and observers, and a changed value is named on resume."""
     import gymnasium as gym
 
-    from cpp_mujoco.training.agents import build
+    from cpp_mujoco.agents import build
 
     r = resolve({"ls_imagine.jump_threshold": 0.6, "ls_imagine.zoomed_std": 1.5, "cpp.phase.tau_explore": 0.3,
                  "cpp.phase.theta_base": [0.4, 0.5, 0.6], "cpp.regulator.lambda_u": 0.0,
@@ -290,7 +294,7 @@ def test_ls_imagine_and_cpp_sections_are_run_config():
     assert cog.phase.tau_explore == 0.3 and cog.phase.theta_base == (0.4, 0.5, 0.6) and cog.regulator.lambda_u == 0.0
     obs_space = gym.spaces.Dict({"rgb": gym.spaces.Box(0, 255, (16, 16, 3), np.uint8)})
     built = build(r, obs_space, gym.spaces.Discrete(12))
-    assert built.agent.variant.ls.jump_threshold == 0.6
+    assert built.agent.parts.imagination.ls.jump_threshold == 0.6
     observer = built.observers[0]
     assert observer.cog.phase[0].cfg.tau_explore == 0.3 and observer.cog.memory[0].cfg.retrieve_k == 3
     assert observer.aff.pipe.labelers[0].zoomed_std == 1.5 and observer.aff.pipe.labelers[0].max_steps == 64
@@ -355,12 +359,12 @@ def test_with_overrides_edits_a_resolved_config_section_by_section():
         with_overrides(base, {"run.steps": "many"})
 
 
-@pytest.mark.parametrize("agent", AGENTS)
+@pytest.mark.parametrize("agent", REGISTRY.names())
 def test_every_registered_agent_offers_the_agent_interface(agent):
     import gymnasium as gym
 
     from cpp_mujoco.core.interfaces import AgentLike, Observer
-    from cpp_mujoco.training.agents import build
+    from cpp_mujoco.agents import build
 
     obs_space = gym.spaces.Dict({"rgb": gym.spaces.Box(0, 255, (16, 16, 3), np.uint8)})
     built = build(resolve({"run.agent": agent}, ["debug"]), obs_space, gym.spaces.Discrete(12))

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from cpp_mujoco.training import checkpoint as ckpt
+from cognition_configs import cognition
 
 STEPS, PREFILL, EPISODE = 200, 80, 60
 
@@ -87,9 +88,10 @@ def _round_trip(state, logdir):
     saved = state["observers"][0]
     cfg = json.loads((logdir / "config.json").read_text())
     cog = saved["cognition"]
-    aff = AffordanceObserver(cfg["env"]["task"], cog["num_envs"], (64, 64, 3), predictor=AffordancePredictor.load())
+    aff = AffordanceObserver(cfg["env"]["task"], cog["num_envs"], (64, 64, 3), predictor=AffordancePredictor.load(),
+                             gate_spread="step")
     obs = CognitionObserver(aff, cog["num_envs"], cog["feature_dim"], cog["action_dim"],
-                            CognitionConfig.for_agent("cpp"))
+                            cognition("cpp"))
     fresh = obs.state_dict()
     with pytest.raises(AssertionError):
         _equal(saved["cognition"], fresh["cognition"])   # the trained state differs from a new one
@@ -115,8 +117,8 @@ def test_evaluation_runs_its_own_cognition_stack():
 
     rng = np.random.default_rng(0)
     n, dim, size = 2, 32, 64
-    aff = AffordanceObserver("HarvestLog-v0", 1, (size, size, 3), predictor=AffordancePredictor.load())
-    obs = CognitionObserver(aff, 1, dim, 12, CognitionConfig.for_agent("cpp"))
+    aff = AffordanceObserver("HarvestLog-v0", 1, (size, size, 3), predictor=AffordancePredictor.load(), gate_spread="step")
+    obs = CognitionObserver(aff, 1, dim, 12, cognition("cpp"))
     for i in range(40):   # fill the run's episodic memory through the training path (1 env)
         step = {"rgb": rng.integers(0, 256, (1, size, size, 3), dtype=np.uint8), "is_first": np.array([i == 0]),
                 "action": rng.integers(0, 12, 1), "reward": np.zeros(1, np.float32)}
@@ -171,10 +173,10 @@ def test_observer_writes_each_step_with_its_own_action_and_cognitive_reward():
     scores = [0.02, 0.05, 0.01, 0.08, 0.03]
     rewards = [0.0, 0.0, 1.0, 0.0, 0.0]       # the reward that arrived with o_t
     taken = [3, 7, 1, 10]                     # a_0..a_3
-    cfg = CognitionConfig.for_agent("cpp")
+    cfg = cognition("cpp")
     cfg.memory.tau_0, cfg.memory.tau_beta = -1.0, 1.0        # store every step in the episodic memory
     cfg.regulator.score_range = (0.0, 0.1)
-    aff = AffordanceObserver("HarvestLog-v0", 1, (8, 8, 3), predictor=_ConstantMaps(scores))
+    aff = AffordanceObserver("HarvestLog-v0", 1, (8, 8, 3), predictor=_ConstantMaps(scores), gate_spread="step")
     obs = CognitionObserver(aff, 1, 4, 12, cfg)
     rng = np.random.default_rng(0)
     for t in range(len(scores)):
