@@ -7,7 +7,7 @@
     metrics = agent.train(batch)                         # batch: dict of (B, T, ...), see agent.py
 """
 
-from .agent import Agent, PolicyState, parameter_counts, resolve_device
+from .agent import Agent, Imagination, Parts, PolicyState, parameter_counts, resolve_device
 from .behavior import ActorCritic, ReturnNormalizer, Trajectory, lambda_return
 from .config import (
                      PRESETS,
@@ -27,7 +27,7 @@ from .config import (
 from .rssm import RSSM, Latent
 from .world_model import WorldModel
 
-__all__ = ["Agent", "PolicyState", "parameter_counts", "resolve_device", "ActorCritic", "ReturnNormalizer",
+__all__ = ["Agent", "Imagination", "Parts", "PolicyState", "parameter_counts", "resolve_device", "ActorCritic", "ReturnNormalizer",
            "Trajectory", "lambda_return", "PRESETS", "AgentConfig", "BehaviorConfig", "ConvConfig",
            "HeadConfig", "MLPConfig", "OptimConfig", "RSSMConfig", "WorldModelConfig", "default_heads",
            "from_dict", "preset", "to_dict", "RSSM", "Latent", "WorldModel"]
