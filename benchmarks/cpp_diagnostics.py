@@ -503,7 +503,7 @@ def regulation_md(rep: dict) -> str:
 
 
 def main_trained(args) -> None:
-    from cpp_mujoco.evaluation.evaluate import load_run_agent
+    from cpp_mujoco.training.run_dir import load_run_agent
 
     t0 = time.time()
     run_cfg, built, ck, manifest = load_run_agent(args.checkpoint)

@@ -110,9 +110,9 @@ def fill_memory(observers, fraction: float) -> int:
 def time_eval(logdir: Path, episodes: int, parallel: int, memory_fill: float = 0.0) -> dict:
     import torch
 
-    from cpp_mujoco.evaluation.evaluate import load_run_agent
     from cpp_mujoco.training.envs import eval_seeds, make_task_env
     from cpp_mujoco.training.episodes import run_episodes
+    from cpp_mujoco.training.run_dir import load_run_agent
 
     torch.set_num_threads(1)
     cfg, built, _, _ = load_run_agent(logdir)

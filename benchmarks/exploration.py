@@ -65,7 +65,7 @@ class HoldRandom:
 def policies(checkpoints: list[str], holds: list[int], episodes: int, checkpoint_episodes: int
              ) -> list[tuple[str, Callable[[gym.Env, int], Policy], int]]:
     """(name, factory(env, seed) -> policy, episodes) for every policy to measure."""
-    from cpp_mujoco.evaluation.evaluate import load_run_agent
+    from cpp_mujoco.training.run_dir import load_run_agent
     from cpp_mujoco.viewer.live import CheckpointPolicy
 
     out: list[tuple[str, Callable[[gym.Env, int], Policy], int]] = [

@@ -187,7 +187,7 @@ def agreement_markdown(report: dict) -> str:
 
 
 def main_agreement(args, argv) -> None:
-    from cpp_mujoco.evaluation.evaluate import load_run_agent
+    from cpp_mujoco.training.run_dir import load_run_agent
 
     if not args.checkpoint:
         raise SystemExit("agreement needs --checkpoint (a trained CPP run)")

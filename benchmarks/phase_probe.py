@@ -38,10 +38,10 @@ import torch
 
 from cpp_mujoco.core.interfaces import Observer
 from cpp_mujoco.cpp.phase import PHASES, phase_index
-from cpp_mujoco.evaluation.evaluate import load_run_agent
 from cpp_mujoco.training.envs import eval_seeds, make_task_env, max_steps, train_seed
 from cpp_mujoco.training.episodes import run_episodes, summarize
 from cpp_mujoco.training.logging import metrics_rows
+from cpp_mujoco.training.run_dir import load_run_agent
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from report import command_line, write_report  # noqa: E402

@@ -40,9 +40,9 @@ from cpp_mujoco.affordance.score import IntrinsicReward, affordance_score
 from cpp_mujoco.envs.forager import ACTIONS
 from cpp_mujoco.envs.oracles import OraclePolicy
 from cpp_mujoco.envs.scene import REACH
-from cpp_mujoco.evaluation.evaluate import load_run_agent
 from cpp_mujoco.training.envs import make_task_env
 from cpp_mujoco.training.episodes import evaluation_step
+from cpp_mujoco.training.run_dir import load_run_agent
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from report import command_line, write_report  # noqa: E402

@@ -36,9 +36,9 @@ import numpy as np
 import torch
 
 from cpp_mujoco.agent.optim import Optimizer
-from cpp_mujoco.evaluation.evaluate import load_run_agent
 from cpp_mujoco.training import checkpoint as ckpt
 from cpp_mujoco.training.replay import Replay
+from cpp_mujoco.training.run_dir import load_run_agent
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from report import command_line, write_report  # noqa: E402

@@ -10,33 +10,13 @@ Seeds are EVAL_SEED_BASE + k (cpp_mujoco.training.envs), disjoint from every tra
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from pathlib import Path
 from typing import Any
 
+from cpp_mujoco.training.envs import eval_seeds, make_task_env, max_steps
 from cpp_mujoco.training.episodes import run_episodes, summarize, write_report
-
-
-def load_run_agent(path: str | Path):
-    """(TrainConfig, Built agent, checkpoint folder, manifest) from a run logdir (its latest
-    checkpoint) or a checkpoint folder; the checkpoint is verified first and refused if corrupt."""
-    from cpp_mujoco.training import agents as agent_registry
-    from cpp_mujoco.training import checkpoint as ckpt
-    from cpp_mujoco.training.config import TrainConfig, detect_device
-    from cpp_mujoco.training.envs import space_of
-
-    ck = ckpt.find(path)
-    manifest, state, _ = ckpt.load(ck, with_replay=False)  # verifies; raises on corruption
-    cfg = TrainConfig.from_dict(manifest["config"])
-    cfg.run.device = detect_device("auto")
-    cfg.agent = dataclasses.replace(cfg.agent, device=cfg.run.device)
-    obs_space, act_space = space_of(cfg)
-    built = agent_registry.build(cfg, obs_space, act_space)
-    built.agent.load_state_dict(state["agent"])
-    for o, s in zip(built.observers, state.get("observers", [])):
-        o.load_state_dict(s)
-    return cfg, built, ck, manifest
+from cpp_mujoco.training.run_dir import load_run_agent
 
 
 def eval_path(run: str | Path, mode: str = "mode", task_defaults: bool = False, split: str = "test") -> Path:
@@ -60,8 +40,6 @@ def evaluate_run(run: str | Path, episodes: int = 100, parallel: int = 8, checkp
     limit of its spec; the report goes to eval-task[-sample].json. `split="validation"` plays the
     validation seeds (cpp_mujoco.training.envs.VALIDATION_SEED_BASE + k), to choose a checkpoint
     without playing the test seeds; its report gets a "-validation" suffix."""
-    from cpp_mujoco.training.envs import eval_seeds, make_task_env, max_steps
-
     run = Path(run)
     if mode not in ("mode", "sample"):
         raise ValueError(f"mode must be 'mode' or 'sample', got {mode!r}")

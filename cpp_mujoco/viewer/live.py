@@ -26,7 +26,11 @@ from typing import Any, Mapping
 
 import mujoco
 import numpy as np
+import torch
 
+from cpp_mujoco.training.episodes import evaluation_step
+from cpp_mujoco.training.loop import train
+from cpp_mujoco.training.run_dir import load_run_agent
 from cpp_mujoco.viewer.app import Viewer
 
 PROBE_KEYS = ("reconstruction", "affordance", "imagination", "imagination_jumps", "phase", "U", "theta",
@@ -121,7 +125,8 @@ class LiveFeed:
         t0 = time.perf_counter()
         first = bool(np.asarray(step["is_first"])[0])
         self._episode_step = 0 if first else self._episode_step + 1
-        frame: dict[str, Any] = {"episode_step": self._episode_step,"rgb": np.array(step["rgb"][0]) if "rgb" in step else None,
+        frame: dict[str, Any] = {"episode_step": self._episode_step,
+                                 "rgb": np.array(step["rgb"][0]) if "rgb" in step else None,
                                  "reward": float(np.asarray(step["reward"])[0]),
                                  "is_first": first,
                                  "info": env0_info(info),
@@ -192,12 +197,8 @@ class TrainingViewer(Viewer):
                          speed=speed, verbose=verbose)
         if not cpp_task:  # a dm_control run: no forager world to mirror, panels only
             self.task = task
-        self.show_affordance = False
-        self.gui_show_aff.value = False
-        for h in (self.gui_seed, self.gui_reset, self.gui_task, self.gui_policy, self.gui_step):
-            h.disabled = True
-        self.gui_keys_folder.visible = False
-        self.gui_status.content = f"**{self.task}** · waiting for the trainer's first step..."
+        self.controls.lock_env()
+        self.status.markdown.content = f"**{self.task}** · waiting for the trainer's first step..."
 
     # ---- env-thread overrides (no env: a mirror fed by the trainer) ---------------------------
     def _load(self, task: str, policy: str, seed: int) -> None:
@@ -210,11 +211,8 @@ class TrainingViewer(Viewer):
     def _make_policy(self, seed: int | None) -> None:
         self.policy = None
 
-    def _reset(self, seed: int | None, explicit: bool) -> dict[str, Any]:
+    def _reset(self, seed: int | None) -> dict[str, Any]:
         return dict(self.info)
-
-    def _refresh_controls(self) -> None:
-        self.gui_play.label = "Pause" if self.playing else "Play"
 
     def _step(self, action: int | None) -> dict[str, Any]:
         frame, scene = self.feed.take()
@@ -228,7 +226,6 @@ class TrainingViewer(Viewer):
             self.env = self._mirror
             self._mirror.pose(frame["world"])
             self.sync.rebuild(self._mirror)
-            self._cam_target = None
             rebuilt = True
         elif self._mirror is not None and "world" in frame:
             self._mirror.pose(frame["world"])
@@ -247,28 +244,20 @@ class TrainingViewer(Viewer):
         self._push_history(frame["reward"], boundary=frame["is_first"])
         if self.obs is not None:
             self._refresh_panels()
-            self.gui_status.content = (
-                f"**{self.task}** · {self.label} · env step {frame['env_steps']} · "
-                f"{frame['updates']} updates  \n{self.gui_status.content.split(chr(10), 1)[1]}")
-        self._aim_cameras(reset=rebuilt)
+        self.cameras.aim(reset=rebuilt)
         self.frames_shown += 1
         self.update_seconds = time.perf_counter() - t0
         self.update_total += self.update_seconds
         return dict(self.info, env_steps=frame["env_steps"])
 
-    def _aim_cameras(self, reset: bool = False) -> None:
-        if self._mirror is not None:
-            super()._aim_cameras(reset)
-
-    def _forager_view(self):
-        if self._mirror is None:
-            raise RuntimeError("no world yet")
-        return super()._forager_view()
-
     def _refresh_panels(self) -> None:
         # The overlay needs a label render (GL): only the agent's own map is shown here.
         self.show_affordance = self.show_affordance and "affordance" in self.probe_data
         super()._refresh_panels()
+
+    def _status_head(self) -> str:
+        return (f"**{self.task}** · {self.label} · env step {self.training['env_steps']} · "
+                f"{self.training['updates']} updates")
 
 
 class LiveView:
@@ -294,8 +283,6 @@ class LiveView:
 
 def train_with_view(cfg, checkpoint: str | None = None, port: int = 8080) -> dict[str, Any]:
     """`cpp-mujoco train --view`: run (or resume) training with its live page on `port`."""
-    from cpp_mujoco.training.loop import train
-
     live = LiveView(cfg.env.task, port=port)
     try:
         return train(cfg, checkpoint=checkpoint, hook=live)
@@ -323,10 +310,6 @@ class CheckpointPolicy:
         self.state, self.first, self.last_action = None, True, 0
 
     def __call__(self, obs: Mapping[str, np.ndarray], info: Mapping[str, Any]) -> int:
-        import torch
-
-        from cpp_mujoco.training.episodes import evaluation_step
-
         step = {k: np.asarray(v)[None] for k, v in obs.items()}
         # The viewer hands no reward to a policy: cognition sees r_t = 0 (the task ends on the only non-zero one).
         step.update(is_first=np.array([self.first]), action=np.array([self.last_action]),
@@ -354,8 +337,6 @@ class CheckpointPolicy:
 def checkpoint_viewer(path: str | Path, task: str | None = None, seed: int = 0, port: int = 0,
                       host: str = "127.0.0.1", speed: float = 20.0) -> Viewer:
     """A :class:`Viewer` acting with a trained agent (run logdir or checkpoint folder)."""
-    from cpp_mujoco.evaluation.evaluate import load_run_agent
-
     cfg, built, ck, manifest = load_run_agent(path)
     if cfg.env.task.startswith("dmc/"):
         raise ValueError("the viewer shows cpp_mujoco tasks only, not dmc/ tasks")

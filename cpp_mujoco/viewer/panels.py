@@ -1,17 +1,19 @@
-"""Pure image helpers for the viewer's panels and the :class:`AgentProbe` protocol.
+"""Pure image helpers for the viewer's panels, the :class:`AgentProbe` protocol and :func:`read_probe`.
 
 Everything here is numpy in, numpy out (no viser), so panels are cheap to test and to reuse in
-evaluation plots.
+evaluation plots. The viser panels that draw these images are `frame`, `history` and `agent_panel`.
 """
 
 from __future__ import annotations
 
-from collections import deque
+import logging
 from typing import Any, Mapping, Protocol, runtime_checkable
 
 import numpy as np
 
 from cpp_mujoco.envs.spec import PHASES
+
+log = logging.getLogger(__name__)
 
 PHASE_COLORS = {
     "explore": (70, 110, 200),  # blue
@@ -42,6 +44,19 @@ class AgentProbe(Protocol):
     """
 
     def probe(self) -> Mapping[str, Any]: ...
+
+
+def read_probe(probe: AgentProbe | None) -> dict[str, Any]:
+    """The probe's keys whose value is not None ({} without a probe). A failing probe is logged and
+    reads as {}: the page keeps running without the agent panels' new values."""
+    if probe is None:
+        return {}
+    try:
+        data = probe.probe() or {}
+    except Exception:
+        log.exception("agent probe failed")
+        data = {}
+    return {k: v for k, v in dict(data).items() if v is not None}
 
 
 def to_uint8(image: np.ndarray) -> np.ndarray:
@@ -123,28 +138,3 @@ def strip(frames: np.ndarray, marks: np.ndarray | None = None, size: int = 64, b
         tiles.append(t)
         tiles.append(np.full((size, 2, 3), 255, np.uint8))
     return np.concatenate(tiles[:-1], 1)
-
-
-class History:
-    """Fixed-length per-step history of named series for the live charts and timelines."""
-
-    def __init__(self, length: int = 256):
-        self.length = length
-        self.step: deque[int] = deque(maxlen=length)
-        self.series: dict[str, deque] = {}
-
-    def push(self, step: int, **values: Any) -> None:
-        self.step.append(step)
-        for k in set(self.series) | set(values):
-            q = self.series.setdefault(k, deque([np.nan] * (len(self.step) - 1), maxlen=self.length))
-            q.append(values.get(k, np.nan))
-
-    def array(self, key: str) -> np.ndarray:
-        return np.array([np.nan if v is None else float(v) for v in self.series.get(key, [])], np.float64)
-
-    def list(self, key: str) -> list:
-        return list(self.series.get(key, []))
-
-    def clear(self) -> None:
-        self.step.clear()
-        self.series.clear()
