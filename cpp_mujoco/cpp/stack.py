@@ -43,10 +43,17 @@ __all__ = ["CognitionConfig", "CognitionBatch", "CognitionOutput"]
 
 @dataclass
 class CognitionConfig:
+    """The `cpp` section: the three modules' settings (Table 5 and docs/design.md "CPP layer").
+    The ablations are recipes that switch one module off (cpp_mujoco/agents/recipes/cpp/)."""
+
     features: FeatureConfig = field(default_factory=FeatureConfig)
+    """f(o), the normalised encoder embedding."""
     phase: PhaseConfig = field(default_factory=PhaseConfig)
+    """PACC (Eqs. 1-3, 15-18)."""
     memory: MemoryConfig = field(default_factory=MemoryConfig)
+    """DMIS (Eqs. 4-7, 19-22) and the context c."""
     regulator: RegulatorConfig = field(default_factory=RegulatorConfig)
+    """UMPR (Eqs. 8-10, 23-28) and Eq. 12's jump flag."""
     shared_episodic: bool = True
     """CognitionBatch: one episodic memory (and one tau_t) for the run, written by all envs (True), or one
     per env (False).  With one env the two are the same."""

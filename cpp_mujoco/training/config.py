@@ -55,27 +55,43 @@ RUNTIME_FIELDS = ("run.steps", "run.logdir", "run.device", "run.eval_every", "ru
 class RunConfig:
     """The `run` section. Its defaults are the `cpu` recipe's budget."""
 
-    agent: str = "cpp"                    # a registered agent name (cpp_mujoco.agents.REGISTRY), or module:name
-    steps: int = 100_000                  # env steps in total (summed over envs)
+    agent: str = "cpp"
+    """A registered agent name (cpp_mujoco.agents.REGISTRY), or module:name."""
+    steps: int = 100_000
+    """Env steps in total (summed over envs)."""
     seed: int = 0
-    logdir: str | None = None             # default runs/<task>-<agent>-<seed>
-    device: str = "auto"                  # auto | cpu | cuda | cuda:N
-    threads: int = 0                      # torch CPU threads; 0: auto (half the cores, at least 1)
-    progress: bool = True                 # tqdm progress bar
-    view: bool = False                    # serve the live viewer page during training (train --view)
-    train_ratio: float = 16.0             # replayed steps per env step (DreamerV3's definition)
-    prefill: int = 2_500                  # uniform-random env steps before training starts
-    eval_every: int = 10_000              # env steps between evaluations (0: never)
-    eval_episodes: int = 10               # episodes per evaluation (held-out seeds)
-    checkpoint_every: int = 5_000         # env steps between checkpoints
-    keep_checkpoints: int = 2             # checkpoints kept (the newest and the previous good one)
-    log_every: int = 500                  # env steps between metric writes
-    video_every: int = 10_000             # env steps between open-loop prediction PNGs (0: never)
-    # A run or checkpoint whose agent (networks, optimisers) this run starts from: a curriculum
-    # stage (docs/decisions.md "`init_from`"); with init_replay also its replay (rehearsal,
-    # docs/decisions.md "`init_replay`").
+    """The run's seed: the agent's initial weights and draws, the envs' training seeds."""
+    logdir: str | None = None
+    """The run directory; None: runs/<task>-<agent>-<seed>."""
+    device: str = "auto"
+    """auto | cpu | cuda | cuda:N."""
+    threads: int = 0
+    """Torch CPU threads; 0: auto (half the cores, at least 1)."""
+    progress: bool = True
+    """A tqdm progress bar."""
+    view: bool = False
+    """Serve the live viewer page during training (train --view)."""
+    train_ratio: float = 16.0
+    """Replayed steps per env step (DreamerV3's definition)."""
+    prefill: int = 2_500
+    """Uniform-random env steps before training starts."""
+    eval_every: int = 10_000
+    """Env steps between evaluations (0: never)."""
+    eval_episodes: int = 10
+    """Episodes per evaluation (held-out seeds)."""
+    checkpoint_every: int = 5_000
+    """Env steps between checkpoints."""
+    keep_checkpoints: int = 2
+    """Checkpoints kept (the newest and the previous good one)."""
+    log_every: int = 500
+    """Env steps between metric writes."""
+    video_every: int = 10_000
+    """Env steps between open-loop prediction PNGs (0: never)."""
     init_from: str | None = None
+    """A run or checkpoint whose agent (networks, optimisers) this run starts from: a curriculum
+    stage (docs/decisions.md "`init_from`")."""
     init_replay: bool = False
+    """Also carry init_from's replay (rehearsal, docs/decisions.md "`init_replay`")."""
 
     def __post_init__(self):
         REGISTRY.resolve(self.agent)   # refuses an unknown name, listing the valid ones
@@ -91,14 +107,24 @@ class RunConfig:
 
 @dataclass
 class TrainConfig:
+    """A run's whole configuration (module docstring)."""
+
     recipes: list[str] = field(default_factory=list)
-    derived: list[str] = field(default_factory=list)   # "key = value: why" for each field `resolve` derived
+    """The named recipes it was built from, in order (the agent's variant recipes last)."""
+    derived: list[str] = field(default_factory=list)
+    """What `resolve` derived, as "key = value: why" (printed by `train --print-config`)."""
     run: RunConfig = field(default_factory=RunConfig)
+    """The agent's name, budget, seed, schedule of evaluations and checkpoints."""
     replay: ReplayConfig = field(default_factory=ReplayConfig)
+    """The replay buffer (`cpp_mujoco.training.replay`)."""
     env: EnvConfig = field(default_factory=EnvConfig)
+    """The task, its level or variant, the vector env (`cpp_mujoco.envs.config`)."""
     agent: AgentConfig = field(default_factory=lambda: preset("cpu"))
+    """The DreamerV3 core's sizes and optimisers (`cpp_mujoco.agent.config`)."""
     ls_imagine: LSImagineConfig | None = None
+    """LS-Imagine's parts, for the agents whose spec has or switches on the section; else None."""
     cpp: CognitionConfig | None = None
+    """CPP's cognition modules (Table 5 and the rest), for the CPP agents; else None."""
 
     def to_dict(self) -> dict[str, Any]:
         return to_dict(self)
