@@ -8,7 +8,7 @@
 Without ``--checkpoint``: for HarvestLog-v0 and ShearSheep-v0, seeded episodes of the scripted oracle
 policy drive an *untrained* CPP agent (preset `debug` by default; it only supplies the embedding e_t
 and the prior's r̂_t and ô_t, so ε_o and r̂ are those of random weights) and one `CognitionBatch`
-(`CognitionConfig.for_agent("cpp")`, num_envs=1, memory carried across episodes as in training),
+(`CognitionConfig()`, num_envs=1, memory carried across episodes as in training),
 stepped as `CognitionObserver` does: policy(o_t) -> observe(e_t, r_t, s_t, r̂_t, ε_o, M_t) -> commit(a_t).
 Two conditions for M_t (and the agent's affordance channel): the simulator's oracle label and the
 shipped U-Net. The env's actions come from the oracle, not from the agent.
@@ -50,8 +50,9 @@ import cpp_mujoco  # noqa: F401  (registers the tasks)
 from cpp_mujoco.affordance.predictor import AffordancePredictor
 from cpp_mujoco.affordance.score import affordance_score
 from cpp_mujoco.agent import preset
-from cpp_mujoco.cpp import CPP_AGENTS, CognitionBatch, CognitionConfig, cognitive_reward
-from cpp_mujoco.cpp.agent import make_cpp_agent
+from cpp_mujoco.agents import REGISTRY
+from cpp_mujoco.cpp import CognitionBatch, CognitionConfig, cognitive_reward
+from cpp_mujoco.cpp.conditioning import cpp_agent
 from cpp_mujoco.cpp.memory import observation_rmse
 from cpp_mujoco.envs.labels import LABEL_STYLES, LabelStyle
 from cpp_mujoco.envs.oracles import POLICIES
@@ -65,7 +66,7 @@ QS = (0.05, 0.25, 0.5, 0.75, 0.95)
 
 def build_agent(env, preset_name: str):
     cfg = dataclasses.replace(preset(preset_name), device="cpu")
-    return make_cpp_agent("cpp", env.observation_space, env.action_space, cfg)
+    return cpp_agent(env.observation_space, env.action_space, cfg)
 
 
 def rollout(task: str, cond: str, episodes: int, max_steps: int, seed0: int, agent, predictor,
@@ -74,7 +75,7 @@ def rollout(task: str, cond: str, episodes: int, max_steps: int, seed0: int, age
     (``cog_cfg``, default the cpp one); ``cond`` picks M_t: the ``label_style`` label or ``predictor``."""
     env = gym.make(f"cpp_mujoco/{task}")
     A = int(env.action_space.n)
-    cog = CognitionBatch(cog_cfg or CognitionConfig.for_agent("cpp"), 1, agent.embed_dim, A)
+    cog = CognitionBatch(cog_cfg or CognitionConfig(), 1, agent.wm.encoder.out_dim, A)
     rec = {k: [] for k in ("episode", "t", "phase", "phase_gt", "progress", "memory_size", "tau",
                            "uncertainty", "theta", "jump", "score", "reward", "stagnant")}
     cost_cog, cost_pol = [], []
@@ -135,7 +136,7 @@ def rollout(task: str, cond: str, episodes: int, max_steps: int, seed0: int, age
 
 def time_cog_only(embed_dim: int, A: int, steps: int, m: np.ndarray) -> np.ndarray:
     """observe+commit alone (no oracle call in the window), on recorded-like random inputs."""
-    cog = CognitionBatch(CognitionConfig.for_agent("cpp"), 1, embed_dim, A)
+    cog = CognitionBatch(CognitionConfig(), 1, embed_dim, A)
     rng = np.random.default_rng(0)
     ts = []
     for i in range(steps):
@@ -277,7 +278,7 @@ def report_md(rep: dict) -> str:
     a = rep["args"]
     L = [f"# CPP cognition diagnostics (issue 6, must-show 3 and 4)", "", "```", rep["command"], "```", "",
          f"Oracle policy rollouts, {a['episodes']} seeded episodes per task (seeds {a['seed']}..{a['seed'] + a['episodes'] - 1}), "
-         f"at most {a['max_steps']} steps. One `CognitionBatch(CognitionConfig.for_agent('cpp'), num_envs=1)` per "
+         f"at most {a['max_steps']} steps. One `CognitionBatch(CognitionConfig(), num_envs=1)` per "
          "task and condition, memory carried across that condition's episodes, stepped as `CognitionObserver` "
          "does (policy -> observe(e_t, r_t, s_t, r̂_t, ε_o, M_t) -> commit(a_t)). **The CPP agent is untrained** "
          f"({rep['agent']}): it only supplies e_t, r̂_t (prior reward) and ô_t (prior recon, for ε_o); the env "
@@ -352,13 +353,13 @@ def observer_rollout(run_cfg, agent, task: str, rules: dict, episodes: int, max_
     config with `rules` (dotted section overrides) applied, with the run's trained `agent` acting
     (its actions are discarded: the oracle drives). Returns per-step records and the jump labels."""
     from cpp_mujoco.cpp.observer import CognitionObserver
-    from cpp_mujoco.training.agents import affordance_observer
+    from cpp_mujoco.agents.observers import affordance_observer
     from cpp_mujoco.training.config import with_overrides
 
     cfg = with_overrides(run_cfg, {"env.task": f"cpp_mujoco/{task}", "env.spawn_distance": None,
                                    "env.max_episode_steps": None, **rules})
     env = gym.make(f"cpp_mujoco/{task}")
-    observer = CognitionObserver(affordance_observer(cfg, env.observation_space, labels=True), 1, agent.embed_dim,
+    observer = CognitionObserver(affordance_observer(cfg, env.observation_space, labels=True), 1, agent.wm.encoder.out_dim,
                                  int(env.action_space.n), cfg.cpp)
     keys = list(env.observation_space.spaces) + list(observer.policy_keys) + ["is_first"]
     env.close()
@@ -507,7 +508,7 @@ def main_trained(args) -> None:
 
     t0 = time.time()
     run_cfg, built, ck, manifest = load_run_agent(args.checkpoint)
-    if run_cfg.run.agent not in CPP_AGENTS:
+    if "cpp" not in REGISTRY.resolve(run_cfg.run.agent)[0].sections:
         raise SystemExit(f"{args.checkpoint} is a {run_cfg.run.agent} run; the cognition stack needs a CPP agent")
     results, summary = {}, {}
     for task in args.tasks:
@@ -570,7 +571,7 @@ def main() -> None:
     env = gym.make("cpp_mujoco/HarvestLog-v0")
     agent = build_agent(env, args.preset)
     h, w = env.observation_space["rgb"].shape[:2]
-    cog_only = time_cog_only(agent.embed_dim, int(env.action_space.n), 2000,
+    cog_only = time_cog_only(agent.wm.encoder.out_dim, int(env.action_space.n), 2000,
                              np.random.default_rng(1).random((1, h, w)).astype(np.float32))
     pol = np.concatenate([results[t][c]["cost_pol"] for t in TASKS for c in CONDITIONS])
     cog_in = np.concatenate([results[t][c]["cost_cog"] for t in TASKS for c in CONDITIONS])
@@ -578,11 +579,11 @@ def main() -> None:
             "cog_in_rollout_us_median": float(np.median(cog_in) * 1e6),
             "cog_in_rollout_us_mean": float(cog_in.mean() * 1e6),
             "cog_isolated_us_median": float(np.median(cog_only) * 1e6),
-            "cog_isolated_us_mean": float(cog_only.mean() * 1e6), "embed_dim": int(agent.embed_dim),
+            "cog_isolated_us_mean": float(cog_only.mean() * 1e6), "embed_dim": int(agent.wm.encoder.out_dim),
             "final_memory_sizes_in_rollouts": [summary[t][c]["memory_size_final"] for t in TASKS for c in CONDITIONS]}
     files = plots(results, out) if out is not None else []
     report = {"command": command_line(sys.argv[1:]), "args": vars(args), "agent": f"cpp, preset {args.preset}, untrained (random weights)",
-              "cognition_config": "CognitionConfig.for_agent('cpp')", "summary": summary, "cost": cost,
+              "cognition_config": "CognitionConfig()", "summary": summary, "cost": cost,
               "plots": files, "wall_s": time.time() - t0}
     write_report(out / "report" if out else None, report, report_md(report))
     print(json.dumps(cost, indent=1))

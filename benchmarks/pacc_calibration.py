@@ -45,7 +45,7 @@ import cpp_mujoco  # noqa: F401  (registers the tasks)
 from cpp_mujoco.affordance import TASKS
 from cpp_mujoco.affordance.predictor import AffordancePredictor, check_style
 from cpp_mujoco.affordance.score import affordance_score
-from cpp_mujoco.cpp import CPP_AGENTS
+from cpp_mujoco.agents import REGISTRY
 from cpp_mujoco.envs.labels import label_style
 from cpp_mujoco.envs.oracles import POLICIES
 from cpp_mujoco.training.config import resolve
@@ -152,7 +152,7 @@ def main_ablations(args, argv) -> None:
         agent = build_agent(env, args.preset)
         env.close()
         summary[task] = {}
-        for name in CPP_AGENTS:
+        for name in REGISTRY.family("cpp"):
             cfg = cognition_config(name, task, "reach")
             r = rollout(task, "unet_map", args.episodes, args.max_steps, args.seed, agent, predictor, cfg)
             summary[task][name] = summarise(r, cfg.score_range)
