@@ -22,12 +22,12 @@ info["prior_recon"], info["prior_reward"]), which exist only after the policy ca
     a new episode, and hands the policy at t+1 the cognition output of step t: φ_t, c_t.
     So the policy at t acts on the phase/context computed from o_{t-1} (one step of lag; all of
     it known at t). At an episode's first step the policy gets the reset phase and c = 0.
-  * The jump decision for step t (zoom and jump label, replacing LS-Imagine's lifetime
-    mean + std rule: `AffordanceObserver.on_step(decisions=...)`) is Eq. 12 on M_t with the latest θ (θ_{t-1};
-    at an episode's first step θ_base of the reset phase), the θ stored with step t. The zoom
-    becomes a label when its gain beats `regulator.jump_gate_spread`'s spread (default: 2 std of
-    the one-step score change; docs/decisions.md "CPP's jump labels on every task").
-    M_t is predicted once: the maps go to the affordance observer with the decisions.
+  * The jump decision for step t is Eq. 12 on M_t with the latest θ (θ_{t-1}; at an episode's
+    first step θ_base of the reset phase), the θ stored with step t. The maps and the decisions go
+    to the affordance observer as arguments (`AffordanceObserver.on_step(maps=, decisions=)`), so
+    the U-Net runs once; a zoom becomes a label when its gain beats the spread the affordance
+    observer was built with, which must be `regulator.jump_gate_spread`'s (default: 2 std of the
+    one-step score change; docs/decisions.md "CPP's jump labels on every task").
   * Prefill steps (no policy info) do not enter the cognition stack.
 
 Evaluation (`evaluator(n)`, a `CognitionEval`): the eval envs get a CognitionBatch of their own,
