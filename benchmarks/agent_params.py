@@ -1,4 +1,4 @@
-"""Parameter counts of the DreamerV3 agent per preset.
+"""Parameter counts of the DreamerV3 agent per size recipe (debug, small, cpu, paper).
 
     python benchmarks/agent_params.py --out benchmarks/results
 
@@ -14,11 +14,12 @@ import json
 import sys
 from pathlib import Path
 
-from cpp_mujoco.agent import PRESETS, parameter_counts, preset
+from cpp_mujoco.agent import parameter_counts
+from cpp_mujoco.training.config import SIZE_RECIPES, agent_config
 
 
 def widths(name: str) -> str:
-    c = preset(name)
+    c = agent_config(name)
     wm = c.world_model
     return (f"cnn depth {wm.encoder_cnn.depth}, deter {wm.rssm.deter}, hidden {wm.rssm.hidden}, "
             f"stoch {wm.rssm.stoch}x{wm.rssm.classes}, mlp {wm.encoder_mlp.layers}x{wm.encoder_mlp.units}, "
@@ -31,15 +32,15 @@ def main(argv: list[str] | None = None) -> None:
                         help="write OUT/agent_params.json and OUT/agent_params.md (the committed ones: "
                              "benchmarks/results); default: print the table, write nothing")
     args = parser.parse_args(argv)
-    counts = {name: parameter_counts(name) for name in PRESETS}
-    rows = list(counts[PRESETS[0]])
+    counts = {name: parameter_counts(agent_config(name)) for name in SIZE_RECIPES}
+    rows = list(counts[SIZE_RECIPES[0]])
     lines = ["# Agent parameter counts", "",
              "Command: `python benchmarks/agent_params.py" + (f" --out {args.out}`" if args.out else "`"), "",
              "Spaces: rgb 64x64x3 + inventory (8,), Discrete(12). Trainable parameters; the slow critic",
              "(an EMA copy of the critic) is not counted.", ""]
-    lines += [f"- `{name}`: {widths(name)}" for name in PRESETS] + [""]
-    lines += ["| component | " + " | ".join(PRESETS) + " |", "|---|" + "---:|" * len(PRESETS)]
-    lines += [f"| {row} | " + " | ".join(f"{counts[p][row]:,}" for p in PRESETS) + " |" for row in rows]
+    lines += [f"- `{name}`: {widths(name)}" for name in SIZE_RECIPES] + [""]
+    lines += ["| component | " + " | ".join(SIZE_RECIPES) + " |", "|---|" + "---:|" * len(SIZE_RECIPES)]
+    lines += [f"| {row} | " + " | ".join(f"{counts[p][row]:,}" for p in SIZE_RECIPES) + " |" for row in rows]
     text = "\n".join(lines) + "\n"
     print(text)
     if args.out is None:   # the committed results change only when asked

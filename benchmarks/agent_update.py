@@ -118,11 +118,11 @@ def run_case(preset_name: str, compile_: bool, precision: str, warmup: int, upda
     import numpy as np
     import torch
 
-    from cpp_mujoco.agent import preset
+    from cpp_mujoco.training.config import agent_config
 
     torch.set_num_threads(threads)
     torch.manual_seed(0)
-    cfg = dataclasses.replace(preset(preset_name), device="cpu", compile=compile_, precision=precision)
+    cfg = dataclasses.replace(agent_config(preset_name), device="cpu", compile=compile_, precision=precision)
     obs_space = gym.spaces.Dict({"rgb": gym.spaces.Box(0, 255, (64, 64, 3), np.uint8),
                                  "inventory": gym.spaces.Box(0, np.inf, (8,), np.float32)})
     agent = build_agent(agent_name, obs_space, gym.spaces.Discrete(12), cfg)

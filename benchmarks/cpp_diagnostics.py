@@ -49,7 +49,6 @@ import torch
 import cpp_mujoco  # noqa: F401  (registers the tasks)
 from cpp_mujoco.affordance.predictor import AffordancePredictor
 from cpp_mujoco.affordance.score import affordance_score
-from cpp_mujoco.agent import preset
 from cpp_mujoco.agents import REGISTRY
 from cpp_mujoco.cpp import CognitionBatch, CognitionConfig, cognitive_reward
 from cpp_mujoco.cpp.conditioning import cpp_agent
@@ -57,6 +56,7 @@ from cpp_mujoco.cpp.memory import observation_rmse
 from cpp_mujoco.envs.labels import LABEL_STYLES, LabelStyle
 from cpp_mujoco.envs.oracles import POLICIES
 from cpp_mujoco.ls_imagine.long_term import affordance_channel
+from cpp_mujoco.training.config import agent_config
 
 PHASES = ("explore", "approach", "complete")
 TASKS = ("HarvestLog-v0", "ShearSheep-v0")
@@ -65,7 +65,7 @@ QS = (0.05, 0.25, 0.5, 0.75, 0.95)
 
 
 def build_agent(env, preset_name: str):
-    cfg = dataclasses.replace(preset(preset_name), device="cpu")
+    cfg = dataclasses.replace(agent_config(preset_name), device="cpu")
     return cpp_agent(env.observation_space, env.action_space, cfg)
 
 
@@ -525,7 +525,7 @@ def main_trained(args) -> None:
     files = regulation_plots(results, out) if out is not None else []
     report = {"command": command_line(sys.argv[1:]), "args": vars(args),
               "agent": f"{run_cfg.run.agent} from {ck} (trained {manifest['step']} env steps on {run_cfg.env.task}, "
-                       f"preset {run_cfg.agent.preset})",
+                       f"recipes {' '.join(run_cfg.recipes)})",
               "rules": RULES, "summary": summary, "plots": files, "wall_s": time.time() - t0}
     write_report(out / "trained" if out else None, report, regulation_md(report))
 

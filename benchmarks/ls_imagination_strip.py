@@ -33,9 +33,10 @@ import torch
 from PIL import Image, ImageDraw
 
 import cpp_mujoco  # noqa: F401  (registers the envs)
-from cpp_mujoco.agent import OptimConfig, preset
+from cpp_mujoco.agent import OptimConfig
 from cpp_mujoco.ls_imagine.parts import ls_imagine_agent
 from cpp_mujoco.ls_imagine.long_term import LSImagineConfig, affordance_channel
+from cpp_mujoco.training.config import agent_config
 
 SIZE = 32
 COMMITTED = "benchmarks/results/ls_imagination_strip.png"
@@ -181,7 +182,7 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(2)
 
-    core = dataclasses.replace(preset("debug"), device="cpu", seed=args.seed,
+    core = dataclasses.replace(agent_config("debug"), device="cpu", seed=args.seed,
                                wm_opt=OptimConfig(lr=2e-3, eps=1e-8, clip=1000.0),
                                actor_opt=OptimConfig(lr=1e-3, eps=1e-5, clip=100.0),
                                critic_opt=OptimConfig(lr=1e-3, eps=1e-5, clip=100.0))

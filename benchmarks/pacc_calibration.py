@@ -206,7 +206,7 @@ def main_agreement(args, argv) -> None:
         print(pacc, json.dumps({k: summary[pacc][k] for k in ("agreement", "best_constant_rate", "pacc_phase_frac")}),
               f"{time.time() - t0:.0f}s", flush=True)
     report = {"command": command_line("pacc_calibration.py", argv),
-              "agent": f"{run_cfg.run.agent} checkpoint {ck} (step {manifest.get('step')}, preset {run_cfg.agent.preset})",
+              "agent": f"{run_cfg.run.agent} checkpoint {ck} (step {manifest.get('step')}, recipes {' '.join(run_cfg.recipes)})",
               "labels": args.affordance_labels, "episodes": args.episodes, "max_steps": args.max_steps,
               "seed": args.seed, "summary": summary, "wall_s": time.time() - t0}
     write_report(args.out, report, agreement_markdown(report))

@@ -56,7 +56,7 @@ from statistics import fmean, stdev
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from report import command_line, write_report  # noqa: E402
 
-from cpp_mujoco.agent.config import PRESETS  # noqa: E402
+from cpp_mujoco.training.config import SIZE_RECIPES, agent_config  # noqa: E402
 from cpp_mujoco.training.envs import EVAL_SEED_BASE  # noqa: E402
 
 IMPLEMENTATIONS = ("ours", "peer")
@@ -66,7 +66,7 @@ LOG_EVERY = 500   # agent steps per logged window of training metrics, in both
 @dataclass(frozen=True)
 class Matched:
     """The settings both implementations train with. The network sizes and the batch are those of
-    our agent preset `sizes` (`cpp_mujoco.agent.config.preset`), handed to the peer as numbers."""
+    our size recipe `sizes` (`cpp_mujoco.training.config.agent_config`), handed to the peer as numbers."""
 
     agent_steps: int = 15_000
     prefill: int = 1_000
@@ -82,21 +82,16 @@ class Matched:
         return self.replay if self.replay is not None else self.agent_steps
 
     def __post_init__(self) -> None:
-        cfg = self._preset()
+        cfg = agent_config(self.sizes)
         mlps = {cfg.world_model.encoder_mlp, cfg.world_model.decoder_mlp, cfg.behavior.actor, cfg.behavior.critic,
                 *(h.mlp for h in cfg.world_model.heads)}
         # sheeprl has one `dense_units` x `mlp_layers` for all of them, and one CNN multiplier
         assert len(mlps) == 1 and cfg.world_model.encoder_cnn.depth == cfg.world_model.decoder_cnn.depth, \
-            f"preset {self.sizes!r} has sizes the peer cannot be given"
-
-    def _preset(self):
-        from cpp_mujoco.agent.config import preset
-
-        return preset(self.sizes)
+            f"recipe {self.sizes!r} has sizes the peer cannot be given"
 
     @property
     def net(self) -> dict[str, int]:
-        cfg = self._preset()
+        cfg = agent_config(self.sizes)
         wm, rssm = cfg.world_model, cfg.world_model.rssm
         return {"batch_size": cfg.batch_size, "batch_length": cfg.batch_length, "cnn_depth": wm.encoder_cnn.depth,
                 "deter": rssm.deter, "hidden": rssm.hidden, "stoch": rssm.stoch, "classes": rssm.classes,
@@ -113,8 +108,7 @@ class Matched:
 
 
 def ours_command(task: str, seed: int, m: Matched, logdir: Path) -> list[str]:
-    return ["cpp-mujoco", "train", "--agent", "dreamerv3", "--task", f"dmc/{task}", "--preset", "cpu",
-            "--set", f"agent.preset={m.sizes}",
+    return ["cpp-mujoco", "train", "--agent", "dreamerv3", "--task", f"dmc/{task}", "--preset", m.sizes,
             "--seed", str(seed), "--steps", str(m.agent_steps), "--prefill", str(m.prefill),
             "--train-ratio", str(m.train_ratio), "--eval-every", str(m.eval_every),
             "--eval-episodes", str(m.eval_episodes), "--checkpoint-every", str(m.eval_every),
@@ -513,8 +507,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--replay", type=int, default=None,
                    help="replay steps each keeps (default: the whole budget); a run raised to a larger "
                         "--agent-steps keeps the replay it started with, so give that size here")
-    p.add_argument("--sizes", default=defaults.sizes, choices=PRESETS,
-                   help="the agent preset whose network sizes and batch both implementations get")
+    p.add_argument("--sizes", default=defaults.sizes, choices=SIZE_RECIPES,
+                   help="the size recipe whose network sizes and batch both implementations get")
     p.add_argument("--no-train", action="store_true",
                    help="only report what the runs under --root hold so far (runs still under way included)")
     p.add_argument("--smoke", default=None, metavar="TASK",

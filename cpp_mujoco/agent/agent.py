@@ -39,6 +39,7 @@ from .config import (
     RUNTIME_FIELDS,
     TUNABLE_FIELDS,
     AgentConfig,
+    drop_legacy,
     flatten,
     from_dict,
     to_dict,
@@ -379,7 +380,7 @@ class Agent:
         for a `warm_start` (a new run initialised from another's agent), the TUNABLE_FIELDS, or
         when its parts' identity differs (`Parts.identity`, beyond `Parts.loose`)."""
         self._check_identity(state.get("variant"))
-        saved = flatten(to_dict(from_dict(AgentConfig, state["config"])))
+        saved = flatten(to_dict(from_dict(AgentConfig, drop_legacy(state["config"]))))
         mine = flatten(to_dict(self.config))
         free = {*RUNTIME_FIELDS, "seed", *(TUNABLE_FIELDS if warm_start else ())}
         diff = sorted(k for k in mine if k not in free and saved.get(k) != mine[k])
@@ -392,14 +393,12 @@ class Agent:
         self.critic_opt.load_state_dict(state["critic_opt"])
 
 
-def parameter_counts(config: AgentConfig | str, obs_space: gym.spaces.Dict | None = None,
+def parameter_counts(config: AgentConfig, obs_space: gym.spaces.Dict | None = None,
                      act_space: gym.spaces.Discrete | None = None) -> dict[str, int]:
-    """Trainable parameters per component for a config or preset name. Defaults to the forager's
-    spaces: 64x64x3 "rgb", an 8-item "inventory" vector and Discrete(12). Built on the meta
-    device, so even the paper preset costs no memory."""
-    from .config import preset
-
-    config = preset(config) if isinstance(config, str) else config
+    """Trainable parameters per component of a config (a size recipe's:
+    `cpp_mujoco.training.config.agent_config`). Defaults to the forager's spaces: 64x64x3 "rgb",
+    an 8-item "inventory" vector and Discrete(12). Built on the meta device, so even the paper
+    sizes cost no memory."""
     obs_space = obs_space or gym.spaces.Dict({
         "rgb": gym.spaces.Box(0, 255, (64, 64, 3), np.uint8),
         "inventory": gym.spaces.Box(0, np.inf, (8,), np.float32)})

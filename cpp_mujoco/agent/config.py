@@ -1,16 +1,16 @@
-"""Typed configuration of the DreamerV3 agent core and its presets.
+"""Typed configuration of the DreamerV3 agent core.
 
 Every field is a typed dataclass attribute; `to_dict` / `from_dict` (the project's one serialiser,
 `cpp_mujoco.core.config`) turn a config into JSON-able plain data and back.
 
-Presets (`preset(name)`):
-  debug  tiny widths so that tests run in seconds on a CPU,
-  cpu    fits a 2-core CPU,
-  paper  LS-Imagine's MineDojo sizes (DreamerV3 2023 recipe).
+The defaults are the `cpu` sizes, the project's default recipe. The other sizes are recipes
+(cpp_mujoco/recipes/{debug,small,cpu,paper}.yaml) that set `agent.*` keys like any other section;
+`cpp_mujoco.training.config.agent_config(name)` gives the agent section of one on its own.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import typing
 from dataclasses import dataclass
 from typing import Literal
@@ -62,11 +62,11 @@ class ConvConfig:
 class RSSMConfig:
     """Recurrent state-space model: GRU deter state + `stoch` categorical latents of `classes`."""
 
-    deter: int = 512
+    deter: int = 256
     """GRU deterministic state size."""
     hidden: int = 256
     """Width of the hidden layer before the GRU and in the prior and posterior networks."""
-    stoch: int = 32
+    stoch: int = 16
     """Number of categorical latent variables."""
     classes: int = 16
     """Classes of each categorical latent."""
@@ -95,8 +95,9 @@ class HeadConfig:
     """Output distribution: two-hot over the world model's `bins`, Bernoulli, or (symlog) MSE."""
     target: str
     """Batch key of the value the head predicts."""
-    mlp: MLPConfig = MLPConfig()
-    """Hidden layers before the linear output layer."""
+    mlp: MLPConfig | None = None
+    """Hidden layers before the linear output layer; None: the world model's `decoder_mlp`
+    (DreamerV3 sizes every MLP alike, so a size recipe sets the heads through the decoder's)."""
     out_dim: int = 1
     """Output size of the MSE distributions (two-hot uses `bins`, Bernoulli 1)."""
     scale: float = 1.0
@@ -113,6 +114,14 @@ class HeadConfig:
     """Zero-initialise the output layer, so that first predictions are 0."""
 
 
+def default_heads() -> tuple[HeadConfig, ...]:
+    """DreamerV3's reward (two-hot, zero-initialised output) and continue (Bernoulli) heads."""
+    return (
+        HeadConfig("reward", "twohot", target="reward", imagined_reward=True, zero_init=True),
+        HeadConfig("cont", "bernoulli", target="cont"),
+    )
+
+
 @dataclass(frozen=True)
 class WorldModelConfig:
     encoder_cnn: ConvConfig = ConvConfig()
@@ -125,7 +134,7 @@ class WorldModelConfig:
     """MLP that reconstructs the vector observations."""
     rssm: RSSMConfig = RSSMConfig()
     """The recurrent state-space model."""
-    heads: tuple[HeadConfig, ...] = ()
+    heads: tuple[HeadConfig, ...] = default_heads()
     """Prediction heads on the model features (`default_heads`: reward and continue)."""
     symlog_inputs: bool = True
     """Squash vector observations with symlog before the encoder MLP."""
@@ -140,6 +149,14 @@ class WorldModelConfig:
     """KL balancing: weight of the representation term, which trains the posterior towards the prior."""
     free_nats: float = 1.0
     """Free bits: each KL term is clipped below at this value."""
+
+    def head_mlp(self, head: HeadConfig) -> MLPConfig:
+        """The hidden layers of `head`: its own, else the decoder's."""
+        return head.mlp if head.mlp is not None else self.decoder_mlp
+
+    def with_head_mlps(self) -> "WorldModelConfig":
+        """This config with every head's `mlp` written out (`head_mlp`), as a run's config records it."""
+        return dataclasses.replace(self, heads=tuple(dataclasses.replace(h, mlp=self.head_mlp(h)) for h in self.heads))
 
 
 @dataclass(frozen=True)
@@ -198,8 +215,8 @@ class OptimConfig:
 
 @dataclass(frozen=True)
 class AgentConfig:
-    preset: str = "cpu"
-    """Name of the preset (one of PRESETS) whose sizes this config starts from."""
+    """The agent core; the defaults are the `cpu` recipe's sizes."""
+
     seed: int = 0
     """Seed of torch's global RNG at construction (training sets it to `run.seed`)."""
     device: str = "auto"
@@ -232,53 +249,15 @@ class AgentConfig:
     """Replay sampling shape: steps per sampled sequence."""
 
 
-def default_heads(mlp: MLPConfig) -> tuple[HeadConfig, ...]:
-    """DreamerV3's reward (two-hot, zero-initialised output) and continue (Bernoulli) heads."""
-    return (
-        HeadConfig("reward", "twohot", target="reward", mlp=mlp, imagined_reward=True, zero_init=True),
-        HeadConfig("cont", "bernoulli", target="cont", mlp=mlp),
-    )
+# Keys of the `agent` section that older runs saved and that no longer exist: a run's config.json or a
+# checkpoint's config with them still loads (`drop_legacy`). "preset" named the sizes, which are recipes now.
+LEGACY_FIELDS = ("preset",)
 
 
-def _make(name: str, depth: int, deter: int, hidden: int, stoch: int, classes: int, mlp: MLPConfig,
-          batch_size: int, batch_length: int, precision: Precision = "auto") -> AgentConfig:
-    conv = ConvConfig(depth=depth)
-    return AgentConfig(
-        preset=name, precision=precision,
-        world_model=WorldModelConfig(
-            encoder_cnn=conv, encoder_mlp=mlp, decoder_cnn=conv, decoder_mlp=mlp,
-            rssm=RSSMConfig(deter=deter, hidden=hidden, stoch=stoch, classes=classes),
-            heads=default_heads(mlp),
-        ),
-        behavior=BehaviorConfig(actor=mlp, critic=mlp),
-        batch_size=batch_size, batch_length=batch_length,
-    )
-
-
-PRESETS = ("debug", "small", "cpu", "paper")
-
-
-def preset(name: str) -> AgentConfig:
-    """Return the named preset (one of PRESETS)."""
-    if name == "debug":
-        # float32 everywhere: tiny matmuls gain nothing from bfloat16, and tests compare numbers.
-        return _make("debug", precision="float32", depth=8, deter=64, hidden=64, stoch=8, classes=8, mlp=MLPConfig(1, 64),
-                     batch_size=4, batch_length=16)
-    if name == "small":
-        # `cpu` at half width, for many more updates per hour: 0.92 s per update against 2.07 s on
-        # one EPYC core (benchmarks/peer_check.py trains dm_control at it; docs/results.md).
-        return _make("small", depth=8, deter=128, hidden=128, stoch=16, classes=16, mlp=MLPConfig(2, 128),
-                     batch_size=16, batch_length=32)
-    if name == "cpu":
-        # Sized by benchmarks/training_profile.py: with deter 512 / 32x16 latents, imagination and
-        # the critic over B*T*(H+1) states took half of all training time on a 2-core CPU.
-        return _make("cpu", depth=16, deter=256, hidden=256, stoch=16, classes=16, mlp=MLPConfig(2, 256),
-                     batch_size=16, batch_length=32)
-    if name == "paper":
-        return _make("paper", depth=96, deter=4096, hidden=1024, stoch=32, classes=32, mlp=MLPConfig(5, 1024),
-                     batch_size=16, batch_length=32)
-    raise ValueError(f"unknown preset {name!r}; expected one of {PRESETS}")
+def drop_legacy(data: dict[str, typing.Any]) -> dict[str, typing.Any]:
+    """A saved `agent` section (plain data) without the LEGACY_FIELDS, for `from_dict`."""
+    return {k: v for k, v in data.items() if k not in LEGACY_FIELDS}
 
 
 __all__ = ["MLPConfig", "ConvConfig", "RSSMConfig", "HeadConfig", "WorldModelConfig", "BehaviorConfig",
-           "OptimConfig", "AgentConfig", "default_heads", "preset", "PRESETS", "to_dict", "from_dict", "flatten"]
+           "OptimConfig", "AgentConfig", "default_heads", "drop_legacy", "to_dict", "from_dict", "flatten"]

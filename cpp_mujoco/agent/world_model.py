@@ -51,7 +51,7 @@ class WorldModel(nn.Module):
         self.head_cfgs = {h.name: h for h in cfg.heads}
         self.heads = nn.ModuleDict({
             h.name: Head(self.feat_dim * h.input_features + (cond if h.conditioned else 0),
-                         self._out_dim(h), h.mlp, h.zero_init)
+                         self._out_dim(h), cfg.head_mlp(h), h.zero_init)
             for h in cfg.heads})
         self.register_buffer("bins", symlog_bins(cfg.bins), persistent=False)
 

@@ -15,8 +15,9 @@
 (YAML files shipped in cpp_mujoco/recipes/, combined like DreamerV3's `--configs`: a later one
 wins), then the overrides, each a dotted `section.field[.sub]` key applied with its type checked;
 each section is then validated by its own package, and the derived fields are filled. The first
-recipe may be "auto": "cpu" on a CPU, "paper" on CUDA. `agent.preset` names the agent sizes
-(`cpp_mujoco.agent.config.preset`) that the section starts from before its other keys apply.
+recipe may be "auto": "cpu" on a CPU, "paper" on CUDA. The agent sizes are recipes too (debug,
+small, cpu, paper set `agent.*` keys; the section's defaults are cpu's), and `agent_config(name)`
+gives one's agent section outside a run.
 
 The resolved tree is saved as the run's config.json and compared on resume (`config_diff`).
 """
@@ -36,7 +37,7 @@ import yaml
 
 from cpp_mujoco.affordance.predictor import SCORE_RANGE, check_style
 from cpp_mujoco.agent.agent import resolve_precision
-from cpp_mujoco.agent.config import PRESETS, AgentConfig, preset
+from cpp_mujoco.agent.config import AgentConfig, drop_legacy
 from cpp_mujoco.agent.config import RUNTIME_FIELDS as AGENT_RUNTIME_FIELDS
 from cpp_mujoco.agents import REGISTRY, AgentSpec
 from cpp_mujoco.core.config import flatten, from_dict, set_path, to_dict
@@ -119,7 +120,7 @@ class TrainConfig:
     """The replay buffer (`cpp_mujoco.training.replay`)."""
     env: EnvConfig = field(default_factory=EnvConfig)
     """The task, its level or variant, the vector env (`cpp_mujoco.envs.config`)."""
-    agent: AgentConfig = field(default_factory=lambda: preset("cpu"))
+    agent: AgentConfig = field(default_factory=AgentConfig)
     """The DreamerV3 core's sizes and optimisers (`cpp_mujoco.agent.config`)."""
     ls_imagine: LSImagineConfig | None = None
     """LS-Imagine's parts, for the agents whose spec has or switches on the section; else None."""
@@ -134,6 +135,8 @@ class TrainConfig:
         if "run" not in data:
             raise ValueError("this config has no 'run' section: it was saved by an older version, whose flat "
                              "config cannot be read; use the commit it was trained with")
+        if isinstance(data.get("agent"), dict):   # a run saved before the sizes were recipes
+            data = {**data, "agent": drop_legacy(data["agent"])}
         return from_dict(cls, data)
 
     def save(self, path: str | Path) -> None:
@@ -268,6 +271,32 @@ def agent_recipe_settings(agent: str) -> dict[str, Any]:
     return settings
 
 
+# The recipes that set the agent's network sizes and batch; each sets the same agent.* keys.
+SIZE_RECIPES = ("debug", "small", "cpu", "paper")
+
+
+def _agent_section(settings: Mapping[str, Any]) -> tuple[AgentConfig, list[str]]:
+    """AgentConfig's defaults (the cpu sizes) with the `agent.*` settings and every head's MLP
+    written out (`WorldModelConfig.with_head_mlps`), and what was derived, with why."""
+    if "agent.preset" in settings:
+        raise ValueError(f"agent.preset={settings['agent.preset']!r}: the agent sizes are recipes now; name one "
+                         f"with --preset or --configs ({', '.join(SIZE_RECIPES)}) instead")
+    agent = apply_settings(AgentConfig(), "agent", settings)
+    wm = agent.world_model
+    bare = [h.name for h in wm.heads if h.mlp is None]
+    derived = [f"agent.world_model.heads[{', '.join(bare)}].mlp = {to_dict(wm.decoder_mlp)}: "
+               f"agent.world_model.decoder_mlp (HeadConfig.mlp=null)"] if bare else []
+    return dataclasses.replace(agent, world_model=wm.with_head_mlps()), derived
+
+
+def agent_config(recipe: str) -> AgentConfig:
+    """The agent section of a recipe on its own (a size recipe: debug, small, cpu, paper), for code
+    that needs an agent of those sizes outside a run (tests, benchmarks, `parameter_counts`):
+    what `resolve(recipes=[recipe]).agent` holds before the run fills in its fields (seed 0 here,
+    device "auto", a precision of "auto" left unresolved)."""
+    return _agent_section(load_recipe(recipe))[0]
+
+
 def resolve(overrides: Mapping[str, Any] | None = None, recipes: Iterable[str] = ("auto",)) -> TrainConfig:
     """The validated config of `recipes` (in order; the agent's variant recipes after them) and
     then `overrides` (dotted keys to values). What it derives is listed in `TrainConfig.derived`."""
@@ -293,10 +322,9 @@ def resolve(overrides: Mapping[str, Any] | None = None, recipes: Iterable[str] =
         raise ValueError("run.init_replay=true carries the replay of init_from's checkpoint; set run.init_from too")
     env = apply_settings(EnvConfig(), "env", settings).resolved()
     replay = apply_settings(ReplayConfig(), "replay", settings).resolved(run.steps)
-    size = settings.pop("agent.preset", "cpu")
-    if size not in PRESETS:
-        raise ValueError(f"unknown agent.preset {size!r}; valid: {', '.join(PRESETS)}")
-    agent = dataclasses.replace(apply_settings(preset(size), "agent", settings), seed=run.seed, device=device)
+    agent, more = _agent_section(settings)
+    derived += more
+    agent = dataclasses.replace(agent, seed=run.seed, device=device)
     precision = resolve_precision(agent.precision, torch.device(device))
     if precision != agent.precision:
         derived.append(f"agent.precision = {precision}: agent.precision=auto on {device}")

@@ -226,7 +226,7 @@ def write_report(out: Path, cfg, checkpoint, env_steps: int, episodes: int, mode
     from cpp_mujoco.training.envs import eval_seeds
 
     report = {"run": str(cfg.run.logdir), "task": cfg.env.task, "agent": cfg.run.agent, "seed": cfg.run.seed,
-              "preset": cfg.agent.preset, "checkpoint": str(checkpoint), "env_steps": int(env_steps),
+              "recipes": cfg.recipes, "checkpoint": str(checkpoint), "env_steps": int(env_steps),
               "protocol": {"episodes": episodes, "mode": mode, "split": split,
                            "seeds": f"{eval_seeds(1, split)[0]}+k (held out)", "torch_threads": torch.get_num_threads(),
                            "max_steps": limit, "level": cfg.env.level, "spawn_distance": cfg.env.spawn_distance},

@@ -12,8 +12,9 @@ import torch
 from agent_synthetic import ColourTask
 from test_agent_learning import fast_config
 
-from cpp_mujoco.agent import Agent, preset
+from cpp_mujoco.agent import Agent
 from cpp_mujoco.agent.distributions import BoundedNormal
+from cpp_mujoco.training.config import agent_config
 
 B, T, A, SIZE = 3, 6, 2, 16
 
@@ -76,7 +77,7 @@ def first_obs(batch, t=0):
 def test_agent_on_a_box_acts_trains_and_round_trips():
     torch.set_num_threads(1)
     obs_space, act_space = spaces()
-    agent = Agent(obs_space, act_space, preset("debug"))
+    agent = Agent(obs_space, act_space, agent_config("debug"))
     assert agent.behavior.continuous and agent.wm.continuous and agent.wm.rssm.action_dim == A
     rng = np.random.default_rng(0)
     batch = random_batch(rng)
@@ -99,7 +100,7 @@ def test_agent_on_a_box_acts_trains_and_round_trips():
     buffer = io.BytesIO()
     torch.save(agent.state_dict(), buffer)
     buffer.seek(0)
-    clone = Agent(obs_space, act_space, dataclasses.replace(preset("debug"), seed=1))
+    clone = Agent(obs_space, act_space, dataclasses.replace(agent_config("debug"), seed=1))
     clone.load_state_dict(torch.load(buffer))
     obs = first_obs(random_batch(np.random.default_rng(1)))
     torch.manual_seed(7)   # the posterior's latent is sampled even for the mode action
@@ -108,13 +109,13 @@ def test_agent_on_a_box_acts_trains_and_round_trips():
     theirs, _, _ = clone.policy(obs, None, mode="mode")
     np.testing.assert_array_equal(mine, theirs)
     # A Discrete agent's checkpoint does not fit (the actor outputs 2 A numbers here, not A).
-    discrete = Agent(obs_space, gym.spaces.Discrete(A), preset("debug"))
+    discrete = Agent(obs_space, gym.spaces.Discrete(A), agent_config("debug"))
     with pytest.raises((ValueError, RuntimeError)):
         discrete.load_state_dict(agent.state_dict())
 
 
 def test_extra_world_model_actions_need_a_discrete_space():
-    cfg = preset("debug")
+    cfg = agent_config("debug")
     wm = dataclasses.replace(cfg.world_model, rssm=dataclasses.replace(cfg.world_model.rssm, extra_actions=1))
     obs_space, act_space = spaces()
     with pytest.raises(ValueError, match="extra_actions.*Discrete"):
@@ -124,7 +125,7 @@ def test_extra_world_model_actions_need_a_discrete_space():
 def test_a_box_outside_minus_one_one_is_refused_with_the_fix():
     obs_space, _ = spaces()
     with pytest.raises(ValueError, match="RescaleAction"):
-        Agent(obs_space, gym.spaces.Box(-2.0, 2.0, (A,), np.float32), preset("debug"))
+        Agent(obs_space, gym.spaces.Box(-2.0, 2.0, (A,), np.float32), agent_config("debug"))
 
 
 def mean_reward(env, act) -> float:
@@ -177,5 +178,5 @@ def test_variant_agents_refuse_a_box(agent_name):
     obs_space = gym.spaces.Dict({"rgb": gym.spaces.Box(0, 255, (SIZE, SIZE, 3), np.uint8)})
     box = gym.spaces.Box(-1.0, 1.0, (A,), np.float32)
     with pytest.raises(ValueError, match=f"the {agent_name} agent needs a Discrete action space.*plain dreamerv3"):
-        make(obs_space, box, preset("debug"))
+        make(obs_space, box, agent_config("debug"))
     require_discrete(agent_name, gym.spaces.Discrete(3))   # no error

@@ -10,14 +10,14 @@ import pytest
 import torch
 
 from cpp_mujoco.agent import (
-    PRESETS,
     Agent,
+    AgentConfig,
     HeadConfig,
     MLPConfig,
     parameter_counts,
-    preset,
     resolve_device,
 )
+from cpp_mujoco.training.config import SIZE_RECIPES, agent_config
 
 B, T = 3, 6
 
@@ -49,7 +49,7 @@ def first_obs(batch, t=0, **extra):
 def test_policy_imagine_decode_shapes():
     torch.set_num_threads(1)
     obs_space, act_space = spaces()
-    agent = Agent(obs_space, act_space, preset("debug"))
+    agent = Agent(obs_space, act_space, agent_config("debug"))
     batch = random_batch(np.random.default_rng(0), obs_space)
     action, state, info = agent.policy(first_obs(batch), None, predict=True)
     assert action.shape == (B,) and action.dtype == np.int64 and np.all((0 <= action) & (action < 5))
@@ -69,7 +69,7 @@ def test_policy_imagine_decode_shapes():
 def test_is_first_resets_recurrent_state():
     torch.set_num_threads(1)
     obs_space, act_space = spaces()
-    agent = Agent(obs_space, act_space, preset("debug"))
+    agent = Agent(obs_space, act_space, agent_config("debug"))
     batch = random_batch(np.random.default_rng(0), obs_space)
     _, state, _ = agent.policy(first_obs(batch), None)
     _, state, _ = agent.policy(first_obs(batch, 1), state)
@@ -84,7 +84,7 @@ def test_checkpoint_roundtrip_and_compatibility():
     torch.set_num_threads(1)
     obs_space, act_space = spaces()
     rng = np.random.default_rng(0)
-    agent = Agent(obs_space, act_space, preset("debug"))
+    agent = Agent(obs_space, act_space, agent_config("debug"))
     for _ in range(2):
         agent.train(random_batch(rng, obs_space))
     buffer = io.BytesIO()
@@ -92,7 +92,7 @@ def test_checkpoint_roundtrip_and_compatibility():
     buffer.seek(0)
     state = torch.load(buffer)
     assert float(agent.behavior.normalizer.ema.abs().sum()) > 0
-    debug = preset("debug")
+    debug = agent_config("debug")
     wider = dataclasses.replace(debug, world_model=dataclasses.replace(
         debug.world_model, rssm=dataclasses.replace(debug.world_model.rssm, deter=96)))
     other = Agent(obs_space, act_space, wider)
@@ -104,8 +104,9 @@ def test_checkpoint_roundtrip_and_compatibility():
     reseeded = Agent(obs_space, act_space, dataclasses.replace(debug, seed=1))
     reseeded.load_state_dict(state)
     torch.testing.assert_close(reseeded.wm.state_dict(), agent.wm.state_dict())
-    clone = Agent(obs_space, act_space, preset("debug"))
-    clone.load_state_dict(state)
+    clone = Agent(obs_space, act_space, agent_config("debug"))
+    # a checkpoint saved before the sizes were recipes names them in config["preset"]: it loads
+    clone.load_state_dict({**state, "config": {"preset": "debug", **state["config"]}})
     torch.testing.assert_close(clone.behavior.normalizer.ema, agent.behavior.normalizer.ema)
     batch = random_batch(rng, obs_space)
     torch.manual_seed(5)
@@ -118,7 +119,7 @@ def test_a_warm_start_may_change_training_hyperparameters_but_not_networks():
     """init_from (a new curriculum stage) may retune how the agent trains; resuming may not."""
     torch.set_num_threads(1)
     obs_space, act_space = spaces()
-    debug = dataclasses.replace(preset("debug"), head_lr_scale=10.0)
+    debug = dataclasses.replace(agent_config("debug"), head_lr_scale=10.0)
     agent = Agent(obs_space, act_space, debug)
     agent.train(random_batch(np.random.default_rng(0), obs_space))
     state = agent.state_dict()
@@ -145,9 +146,9 @@ def test_bfloat16_precision_keeps_parameters_and_outputs_float32():
     torch.set_num_threads(1)
     obs_space, act_space = spaces()
     rng = np.random.default_rng(0)
-    fp32 = Agent(obs_space, act_space, preset("debug"))
+    fp32 = Agent(obs_space, act_space, agent_config("debug"))
     fp32.train(random_batch(rng, obs_space))
-    agent = Agent(obs_space, act_space, dataclasses.replace(preset("debug"), precision="bfloat16"))
+    agent = Agent(obs_space, act_space, dataclasses.replace(agent_config("debug"), precision="bfloat16"))
     agent.load_state_dict(fp32.state_dict())  # precision is a runtime field, like the device
     batch = random_batch(rng, obs_space)
     with torch.no_grad():
@@ -171,13 +172,13 @@ def test_bfloat16_precision_keeps_parameters_and_outputs_float32():
     assert action.dtype == np.int64 and info["embed"].dtype == np.float32
     assert info["prior_reward"].dtype == np.float32 and state.latent.deter.dtype == torch.float32
     with pytest.raises(ValueError, match="unknown precision 'float16'.*bfloat16"):
-        Agent(obs_space, act_space, dataclasses.replace(preset("debug"), precision="float16"))
+        Agent(obs_space, act_space, dataclasses.replace(agent_config("debug"), precision="float16"))
 
 
 def run_updates(seed_data: int, updates: int = 20):
     torch.set_num_threads(1)
     obs_space, act_space = spaces()
-    agent = Agent(obs_space, act_space, preset("debug"))
+    agent = Agent(obs_space, act_space, agent_config("debug"))
     rng = np.random.default_rng(seed_data)
     return [agent.train(random_batch(rng, obs_space)) for _ in range(updates)]
 
@@ -193,7 +194,7 @@ def test_extension_points_cond_extra_actions_masked_heads():
     decoder / heads and of actor-critic, extra masked heads summed into the imagined reward."""
     torch.set_num_threads(1)
     obs_space, act_space = spaces()
-    cfg = preset("debug")
+    cfg = agent_config("debug")
     wm = cfg.world_model
     bonus = HeadConfig("bonus", "twohot", target="bonus", mlp=MLPConfig(1, 32), mask="bonus_mask",
                        imagined_reward=True, conditioned=True, zero_init=True)
@@ -218,8 +219,8 @@ def test_extension_points_cond_extra_actions_masked_heads():
     assert action.shape == (B,) and info["prior_reward"].shape == (B,)
 
 
-def test_parameter_counts_per_preset():
-    counts = {name: parameter_counts(name) for name in PRESETS}
+def test_parameter_counts_per_size_recipe():
+    counts = {name: parameter_counts(agent_config(name)) for name in SIZE_RECIPES}
     assert counts["debug"]["total"] < counts["small"]["total"] < counts["cpu"]["total"] < counts["paper"]["total"]
     paper = counts["paper"]
     assert paper["total"] == paper["world_model"] + paper["actor"] + paper["critic"]
@@ -231,7 +232,7 @@ def test_loss_mask_weights_are_self_normalised_importance_weights():
     # leaves the world-model loss unchanged, reweighting windows changes it.
     torch.set_num_threads(1)
     obs_space, act_space = spaces()
-    agent = Agent(obs_space, act_space, preset("debug"))
+    agent = Agent(obs_space, act_space, agent_config("debug"))
     batch = random_batch(np.random.default_rng(0), obs_space)
 
     def loss(mask):
@@ -257,7 +258,7 @@ def test_head_lr_scale_speeds_up_the_heads_only():
     batch = random_batch(np.random.default_rng(0), obs_space)
 
     def step(scale):
-        agent = Agent(obs_space, act_space, dataclasses.replace(preset("debug"), head_lr_scale=scale))
+        agent = Agent(obs_space, act_space, dataclasses.replace(agent_config("debug"), head_lr_scale=scale))
         before = {k: v.clone() for k, v in agent.wm.named_parameters()}
         torch.manual_seed(1)
         agent.train_world_model(agent.wm.preprocess(agent.to_torch(batch)))
@@ -274,7 +275,7 @@ def test_head_lr_scale_speeds_up_the_heads_only():
     with pytest.raises(ValueError, match="head_lr_scale"):
         plain.load_state_dict(fast.state_dict())
     with pytest.raises(ValueError, match="lr_scale must be > 0"):
-        Agent(obs_space, act_space, dataclasses.replace(preset("debug"), head_lr_scale=0.0))
+        Agent(obs_space, act_space, dataclasses.replace(agent_config("debug"), head_lr_scale=0.0))
 
 
 def test_bfloat16_on_a_cpu_without_native_units_warns(tmp_path, monkeypatch):
@@ -287,7 +288,7 @@ def test_bfloat16_on_a_cpu_without_native_units_warns(tmp_path, monkeypatch):
     assert agent_module.cpu_has_native_bfloat16(native) is True
     assert agent_module.cpu_has_native_bfloat16(tmp_path / "missing") is None
     obs_space, act_space = spaces()
-    config = dataclasses.replace(preset("debug"), precision="bfloat16")
+    config = dataclasses.replace(agent_config("debug"), precision="bfloat16")
     monkeypatch.setattr(agent_module, "cpu_has_native_bfloat16", lambda: False)
     with pytest.warns(UserWarning, match="without native bfloat16"):
         Agent(obs_space, act_space, config)
@@ -295,7 +296,7 @@ def test_bfloat16_on_a_cpu_without_native_units_warns(tmp_path, monkeypatch):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         Agent(obs_space, act_space, config)
-        Agent(obs_space, act_space, preset("debug"))  # float32 never warns
+        Agent(obs_space, act_space, agent_config("debug"))  # float32 never warns
 
 
 @pytest.mark.parametrize("native, device, expected", [(True, "cpu", "bfloat16"), (False, "cpu", "float32"),
@@ -308,8 +309,8 @@ def test_auto_precision_is_bfloat16_only_where_it_is_native(monkeypatch, native,
     assert agent_module.resolve_precision("float32", torch.device(device)) == "float32"   # an explicit choice stays
     if device == "cpu":
         obs_space, act_space = spaces()
-        auto = dataclasses.replace(preset("debug"), precision="auto")
+        auto = dataclasses.replace(agent_config("debug"), precision="auto")
         with warnings.catch_warnings():
             warnings.simplefilter("error")   # auto never picks the emulated (warned) dtype
             assert Agent(obs_space, act_space, auto).config.precision == expected
-    assert preset("cpu").precision == preset("paper").precision == "auto" and preset("debug").precision == "float32"
+    assert agent_config("cpu").precision == agent_config("paper").precision == "auto" and agent_config("debug").precision == "float32"

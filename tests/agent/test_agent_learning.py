@@ -10,12 +10,13 @@ import pytest
 import torch
 from agent_synthetic import ColourTask, bouncing_square_video, video_batch, video_space
 
-from cpp_mujoco.agent import Agent, AgentConfig, preset
+from cpp_mujoco.agent import Agent, AgentConfig
 from cpp_mujoco.agent.agent import cpu_has_native_bfloat16
+from cpp_mujoco.training.config import agent_config
 
 
 def fast_config(wm_lr: float, ac_lr: float, precision: str = "float32") -> AgentConfig:
-    cfg = preset("debug")
+    cfg = agent_config("debug")
     return dataclasses.replace(cfg, precision=precision, wm_opt=dataclasses.replace(cfg.wm_opt, lr=wm_lr),
                                actor_opt=dataclasses.replace(cfg.actor_opt, lr=ac_lr),
                                critic_opt=dataclasses.replace(cfg.critic_opt, lr=ac_lr))

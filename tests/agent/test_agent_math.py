@@ -1,17 +1,18 @@
 """Equation-level tests of the DreamerV3 maths."""
 
+import dataclasses
 import json
 
 import pytest
 import torch
 
 from cpp_mujoco.agent import (
-    PRESETS,
     AgentConfig,
+    MLPConfig,
     ReturnNormalizer,
     from_dict,
     lambda_return,
-    preset,
+    parameter_counts,
     to_dict,
 )
 from cpp_mujoco.agent.distributions import (
@@ -23,6 +24,7 @@ from cpp_mujoco.agent.distributions import (
     twohot_encode,
 )
 from cpp_mujoco.agent.rssm import Latent, kl_loss
+from cpp_mujoco.training.config import SIZE_RECIPES, agent_config
 
 
 def test_symlog_symexp_inverse():
@@ -145,27 +147,51 @@ def test_return_normalizer_known_stream():
     assert small.scale() == 1.0
 
 
-@pytest.mark.parametrize("name", PRESETS)
+@pytest.mark.parametrize("name", SIZE_RECIPES)
 def test_config_roundtrip(name):
-    config = preset(name)
+    config = agent_config(name)
     restored = from_dict(AgentConfig, json.loads(json.dumps(to_dict(config))))
     assert restored == config
 
 
 def test_config_rejects_unknown_keys():
-    data = to_dict(preset("debug"))
+    data = to_dict(agent_config("debug"))
     data["behavior"]["not_a_field"] = 1
     with pytest.raises(ValueError, match=r"behavior\.: unknown config keys \['not_a_field'\]"):
         from_dict(AgentConfig, data)
 
 
-def test_presets_follow_the_recipe():
-    paper = preset("paper")
-    wm = paper.world_model
-    assert (wm.encoder_cnn.depth, wm.rssm.deter, wm.rssm.hidden, wm.rssm.stoch, wm.rssm.classes) == (96, 4096, 1024, 32, 32)
-    assert (wm.encoder_mlp.units, wm.encoder_mlp.layers, paper.batch_size, paper.batch_length) == (1024, 5, 16, 32)
-    for name in PRESETS:
-        c = preset(name)
+# Each size recipe: CNN depth, (deter, hidden, stoch, classes), (MLP layers, units), batch, precision.
+SIZES = {"debug": (8, (64, 64, 8, 8), (1, 64), (4, 16), "float32"),
+         "small": (8, (128, 128, 16, 16), (2, 128), (16, 32), "auto"),
+         "cpu": (16, (256, 256, 16, 16), (2, 256), (16, 32), "auto"),
+         "paper": (96, (4096, 1024, 32, 32), (5, 1024), (16, 32), "auto")}   # LS-Imagine's MineDojo sizes
+
+
+@pytest.mark.parametrize("name", SIZE_RECIPES)
+def test_size_recipes_give_their_sizes_to_every_network(name):
+    c = agent_config(name)
+    wm, r = c.world_model, c.world_model.rssm
+    depth, rssm, (layers, units), batch, precision = SIZES[name]
+    assert wm.encoder_cnn.depth == wm.decoder_cnn.depth == depth and (r.deter, r.hidden, r.stoch, r.classes) == rssm
+    # one MLP size everywhere; the heads have none of their own and take the decoder's, written out
+    mlps = {wm.encoder_mlp, wm.decoder_mlp, c.behavior.actor, c.behavior.critic, *(h.mlp for h in wm.heads)}
+    assert mlps == {MLPConfig(layers, units)} and [h.name for h in wm.heads] == ["reward", "cont"]
+    assert (c.batch_size, c.batch_length) == batch and c.precision == precision
+
+
+def test_the_defaults_are_the_cpu_recipe():
+    # A run without a size recipe (resolve(recipes=[])) gets the cpu sizes; so does AgentConfig()
+    # built directly, whose heads take the decoder's MLP when the networks are built.
+    default = AgentConfig()
+    assert all(h.mlp is None for h in default.world_model.heads)
+    assert dataclasses.replace(default, world_model=default.world_model.with_head_mlps()) == agent_config("cpu")
+    assert parameter_counts(default) == parameter_counts(agent_config("cpu"))
+
+
+def test_size_recipes_follow_the_dreamerv3_recipe():
+    for name in SIZE_RECIPES:
+        c = agent_config(name)
         assert (c.wm_opt.lr, c.wm_opt.eps, c.wm_opt.clip) == (1e-4, 1e-8, 1000.0)
         assert (c.actor_opt.lr, c.actor_opt.eps, c.actor_opt.clip) == (3e-5, 1e-5, 100.0)
         assert (c.behavior.horizon, c.behavior.gamma, c.behavior.lam, c.behavior.entropy) == (15, 0.997, 0.95, 3e-4)

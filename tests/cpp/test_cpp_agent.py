@@ -11,13 +11,13 @@ import numpy as np
 import pytest
 import torch
 
-from cpp_mujoco.agent import preset
 from cpp_mujoco.cpp import CognitionConfig
 from cognition_configs import CPP_NAMES, cognition
 
 from cpp_mujoco.agent import Agent
 from cpp_mujoco.cpp.conditioning import THETA_KEY, cpp_agent
 from cpp_mujoco.cpp.memory import context_dim
+from cpp_mujoco.training.config import agent_config
 
 SIZE, B, T, A = 16, 2, 8, 12
 
@@ -27,7 +27,7 @@ def space() -> gym.spaces.Dict:
 
 
 def config():
-    cfg = dataclasses.replace(preset("debug"), device="cpu")
+    cfg = dataclasses.replace(agent_config("debug"), device="cpu")
     return dataclasses.replace(cfg, behavior=dataclasses.replace(cfg.behavior, horizon=5))
 
 

@@ -12,10 +12,10 @@ import pytest
 import ls_batches
 import torch
 
-from cpp_mujoco.agent import preset
 from cpp_mujoco.ls_imagine.parts import ls_imagine_agent
 from cpp_mujoco.ls_imagine.long_term import ZoomedPosterior
 from cpp_mujoco.ls_imagine.mixed_imagination import BATCH_START, BRANCH, ZOOMED_START, mixed_imagine
+from cpp_mujoco.training.config import agent_config
 
 SIZE, B, T, A, H = 16, 2, 8, 12, 5
 WM_COND, AC_COND = 3, 5
@@ -24,7 +24,7 @@ N = B * T
 
 @pytest.fixture(scope="module")
 def agent(one_torch_thread):
-    cfg = dataclasses.replace(preset("debug"), device="cpu")
+    cfg = dataclasses.replace(agent_config("debug"), device="cpu")
     cfg = dataclasses.replace(
         cfg, world_model=dataclasses.replace(cfg.world_model, rssm=dataclasses.replace(cfg.world_model.rssm,
                                                                                        cond_dim=WM_COND)),

@@ -8,12 +8,12 @@ import pytest
 import ls_batches
 import torch
 
-from cpp_mujoco.agent import preset
 from cpp_mujoco.agent.rssm import Latent, kl_loss
 from cpp_mujoco.agent import Agent
 from cpp_mujoco.ls_imagine.parts import intrinsic_agent, ls_imagine_agent
 from cpp_mujoco.ls_imagine.long_term import LSImagineConfig
 from cpp_mujoco.ls_imagine.mixed_imagination import mixed_imagine
+from cpp_mujoco.training.config import agent_config
 
 SIZE, B, T, A = 16, 2, 8, 12
 
@@ -26,7 +26,7 @@ def space(inventory: bool = True) -> gym.spaces.Dict:
 
 
 def config(**changes):
-    cfg = dataclasses.replace(preset("debug"), device="cpu", **changes)
+    cfg = dataclasses.replace(agent_config("debug"), device="cpu", **changes)
     return dataclasses.replace(cfg, behavior=dataclasses.replace(cfg.behavior, horizon=5))
 
 

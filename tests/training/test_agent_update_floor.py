@@ -33,10 +33,10 @@ def test_update_gflop_of_an_agent_is_positive_and_repeatable():
     import gymnasium as gym
     import numpy as np
 
-    from cpp_mujoco.agent import preset
+    from cpp_mujoco.training.config import agent_config
 
     torch.manual_seed(0)
-    cfg = dataclasses.replace(preset("debug"), device="cpu")
+    cfg = dataclasses.replace(agent_config("debug"), device="cpu")
     obs = gym.spaces.Dict({"rgb": gym.spaces.Box(0, 255, (64, 64, 3), np.uint8),
                            "inventory": gym.spaces.Box(0, np.inf, (8,), np.float32)})
     agent = agent_update.build_agent("dreamerv3", obs, gym.spaces.Discrete(12), cfg)

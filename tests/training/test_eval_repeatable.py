@@ -40,7 +40,7 @@ class RecordActions(gym.Wrapper):
 
 def play(agent_name: str, parallel: int, mode: str = "mode") -> tuple[dict[int, list[int]], list[tuple]]:
     """A freshly built debug agent (fixed init seed, untrained) plays SEEDS with `parallel` envs."""
-    cfg = resolve({"run.agent": agent_name, "agent.preset": "debug", "env.max_episode_steps": STEPS,
+    cfg = resolve({"run.agent": agent_name, "env.max_episode_steps": STEPS,
                    "run.logdir": "unused"}, ["debug"])
     obs_space, act_space = space_of(cfg)
     built = agent_registry.build(cfg, obs_space, act_space)

@@ -30,7 +30,7 @@ def test_our_command_resolves_to_the_matched_settings(tmp_path, sizes, expected)
             wm["rssm"]["hidden"], wm["rssm"]["stoch"], wm["rssm"]["classes"], wm["encoder_mlp"]["units"],
             wm["encoder_mlp"]["layers"]) == (n["batch_size"], n["batch_length"], n["cnn_depth"], n["deter"], n["hidden"],
                                               n["stoch"], n["classes"], n["units"], n["layers"])
-    assert (agent["preset"], n["cnn_depth"], n["units"]) == (sizes, *expected)
+    assert (cfg["recipes"], n["cnn_depth"], n["units"]) == ([sizes], *expected)
 
 
 def overrides(items: list[str]) -> dict[str, str]:

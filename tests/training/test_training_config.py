@@ -1,5 +1,6 @@
 """Config resolution: recipes, overrides, sections and bad input (unknown task / agent / recipe, bad --set)."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -9,7 +10,9 @@ from cpp_mujoco.cli import main
 from cpp_mujoco.core.config import parse_value
 from cpp_mujoco.agents import REGISTRY
 from cpp_mujoco.training.config import (
+    SIZE_RECIPES,
     TrainConfig,
+    agent_config,
     config_diff,
     load_recipe,
     recipe_names,
@@ -30,7 +33,7 @@ def test_defaults_with_no_flags(capsys):
     run = cfg["run"]
     assert cfg["env"]["task"] == "cpp_mujoco/HarvestLog-v0" and run["agent"] == "cpp" and run["seed"] == 0
     assert run["device"] in ("cpu", "cuda") and cfg["recipes"] == ["paper" if run["device"] == "cuda" else "cpu"]
-    assert cfg["agent"]["preset"] == cfg["recipes"][0]
+    assert cfg["agent"]["world_model"]["rssm"]["deter"] == (4096 if run["device"] == "cuda" else 256)   # its sizes
     assert run["logdir"] == "runs/HarvestLog-v0-cpp-0"
     assert set(cfg) == {"recipes", "derived", "run", "replay", "env", "agent", "ls_imagine", "cpp"}
     # what resolve derived, each with why: the device, the score ranges of calibrated PACC, the logdir
@@ -52,7 +55,8 @@ def test_defaults_with_no_flags(capsys):
     (["--set", "agent.world_model.rssm.detr=3"], ["agent.world_model.rssm.detr", "deter"]),
     (["--set", "run.steps=abc"], ["run.steps: expected an integer"]),
     (["--set", "agent.precision=float16"], ["agent.precision: expected one of auto, float32, bfloat16", "'float16'"]),
-    (["--set", "agent.preset=huge"], ["unknown agent.preset 'huge'", "debug, small, cpu, paper"]),
+    (["--set", "agent.preset=small"], ["agent.preset='small'", "sizes are recipes", "--preset or --configs",
+                                        "debug, small, cpu, paper"]),
     (["--set", "ls_imagine.affordance_labels=blurry"], ["unknown affordance label style 'blurry'", "reach", "zoom"]),
     (["--task", "ShearSheep-v0", "--set", "ls_imagine.affordance_labels=zoom"],
      ["no shipped 'zoom'-label affordance net for ShearSheep-v0", "HarvestLog-v0"]),
@@ -73,7 +77,7 @@ def test_bad_input_lists_valid_choices(capsys, args, expected):
 def test_overrides_and_recipes_combine_in_order():
     r = resolve({"run.steps": 123, "agent.world_model.rssm.deter": 32, "agent.behavior.entropy": 1e-3}, ["debug"])
     assert r.run.steps == 123 and r.agent.world_model.rssm.deter == 32 and r.agent.behavior.entropy == 1e-3
-    assert r.run.prefill == 200 and r.agent.preset == "debug"           # the rest is the debug recipe's
+    assert r.run.prefill == 200 and r.agent.batch_size == 4             # the rest is the debug recipe's
     # A later recipe wins over an earlier one, an override over both.
     staged = resolve({"run.steps": 9000}, ["debug", "shaped", "stage_close"])
     assert staged.recipes == ["debug", "shaped", "stage_close"]
@@ -119,6 +123,26 @@ def test_config_saved_before_a_field_existed_means_its_default():
     changed = json.loads(json.dumps(new))
     changed["ls_imagine"]["affordance_labels"] = "zoom"
     assert config_diff(old, changed) == ["ls_imagine.affordance_labels (saved 'reach', now 'zoom')"]
+
+
+def test_size_recipes_set_the_same_agent_keys_so_a_later_one_replaces_the_sizes_whole():
+    keys = {name: {k for k in load_recipe(name) if k.startswith("agent.")} for name in SIZE_RECIPES}
+    assert len({frozenset(k) for k in keys.values()}) == 1 and "agent.world_model.rssm.deter" in keys["cpu"]
+    for first in SIZE_RECIPES:
+        assert resolve(recipes=[first, "small"]).agent == resolve(recipes=["small"]).agent
+    # agent_config is a recipe's agent section before the run fills seed, device and precision
+    run = resolve({"run.seed": 3}, ["small"]).agent
+    assert run.seed == 3 and run.device != "auto" and run.precision != "auto"
+    assert dataclasses.replace(run, seed=0, device="auto", precision="auto") == agent_config("small")
+
+
+def test_a_run_saved_with_agent_preset_loads_and_resumes():
+    # config.json of runs trained before the sizes were recipes has agent.preset: it loads, and a
+    # resume of the same sizes finds nothing changed.
+    new = resolve(recipes=["debug"]).to_dict()
+    old = json.loads(json.dumps(new))
+    old["agent"] = {"preset": "debug", **old["agent"]}
+    assert TrainConfig.from_dict(old) == TrainConfig.from_dict(new) and config_diff(old, new) == []
 
 
 def test_a_config_of_the_old_flat_format_is_refused_with_the_reason():

@@ -31,7 +31,7 @@ def test_tiny_run_outputs(tiny_run):
     assert all(r["seed"] >= 2 ** 31 for r in ev["per_episode"])
     assert all(r["steps_to_success"] == (r["steps"] if r["success"] else 50) for r in ev["per_episode"])
     config = json.loads((logdir / "config.json").read_text())
-    assert config["agent"]["batch_size"] == 2 and config["agent"]["preset"] == "debug" and config["recipes"] == ["debug"]
+    assert config["agent"]["batch_size"] == 2 and "preset" not in config["agent"] and config["recipes"] == ["debug"]
 
 
 def test_two_async_envs(tmp_path):
