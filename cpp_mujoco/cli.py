@@ -217,8 +217,8 @@ def build_parser() -> argparse.ArgumentParser:
                        "(ls_imagine.jump_threshold=0.6), cpp (CPP's cognition, Table 5 included: "
                        "cpp.phase.tau_explore=0.4). --print-config shows the result. Rerunning with the "
                        "same logdir resumes; Ctrl-C writes a checkpoint first.")
-    p.add_argument("--preset", default="auto", help="the base recipe: debug | cpu | paper | auto (cpu on CPU, "
-                                                   "paper on CUDA)")
+    p.add_argument("--preset", default="auto", help="the base recipe, which sets the agent's sizes: debug | small | cpu | "
+                                                   "paper | auto (cpu on CPU, paper on CUDA)")
     p.add_argument("--configs", nargs="+", default=[], metavar="RECIPE",
                    help="more named recipes applied in order after --preset (e.g. shaped stage_close)")
     for flag, key, typ, help_ in TRAIN_FLAGS:
