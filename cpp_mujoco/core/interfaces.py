@@ -98,6 +98,12 @@ class Observer:
         Default: none."""
         return {}
 
+    def prefetch(self, step: dict[str, np.ndarray], agent_info: dict[str, Any]) -> None:
+        """Evaluators only: `on_policy`'s arguments, announced to every per-episode evaluator of a
+        batch (`training.episodes.PerEpisode`) before any of them gets `on_policy`, so that those
+        reading shared state compute what they need of it for all rows at once (CPP: the cosines
+        with the run's episodic memory). Changes nothing `on_policy` computes. Default: nothing."""
+
     def on_policy(self, step: dict[str, np.ndarray], agent_info: dict[str, Any]) -> None:
         """Evaluators only: after the policy acted on `step`, with its info."""
 

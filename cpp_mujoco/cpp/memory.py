@@ -7,6 +7,10 @@
   by Eq. 21-22.  Not cleared per episode.
 * :class:`DualMemory` - both, for one env, plus the memory context vector c fed to actor and critic
   (Eq. 14).  Several DualMemory objects may share one EpisodicMemory (see ``CognitionBatch``).
+* :class:`FeatureRows` - the episodic memory's f(o) rows, in fixed blocks: the cosines of a query are
+  one fixed-shape gemv per block, a fork (:meth:`EpisodicMemory.fork`, an evaluation episode's memory)
+  reads the run's blocks and copies one only before writing into it, and the queries of several
+  memories that read the same blocks can be computed in one pass over them (:meth:`FeatureRows.queue`).
 
 Per env step, with f = f(o_t) (unit-norm feature, see ``features.py``)::
 
@@ -244,7 +248,165 @@ def _cos_rows(feature: np.ndarray, bank: np.ndarray) -> np.ndarray:
     return np.divide(dots, denom, out=np.zeros_like(dots), where=denom > 1e-8)
 
 
+# --------------------------------------------------------------------- f(o) rows
+ROW_BLOCK_FLOATS = 1 << 16
+"""Floats per block of :class:`FeatureRows` (256 KiB): small enough that OpenBLAS runs a block's gemv on
+one thread (its threads make a 46 MB gemv several times slower on a busy 2-core CPU) and that a
+fork's copy on write copies little; large enough that a query is a few hundred gemv calls, all
+inside one numpy call."""
+QUERY_CHUNK_BLOCKS = 4
+"""Blocks a batch of queued queries goes through at a time (:meth:`FeatureRows.queue`): 1 MiB, which
+stays in cache while every query of the batch reads it."""
+
+
+class FeatureRows:
+    """The f(o) rows of an episodic memory by slot, stored in blocks of ``rows_per_block`` rows.
+
+    The dot products of a query with the rows (:meth:`dots`) are one gemv per block, every block of the
+    same shape, so a row's value depends only on its contents, its place in its block and the query:
+    not on how many rows are filled, on which store holds the block, or on which other queries are
+    computed with it. So the two ways below give the bits of a plain store holding the same rows:
+
+    * a fork (:meth:`fork`) reads its parent's blocks without copying them and copies a block into
+      storage of its own before its first write into it (copy on write); its parent must not change
+      while forks read it (EpisodicMemory.fork forks a frozen snapshot, :meth:`frozen`);
+    * queries queued on the same store (:meth:`queue`, a fork queues on its parent) are computed
+      together on the first :meth:`dots` that asks for one of them, block chunk by block chunk, each
+      query's gemv calls exactly those :meth:`dots` makes for it alone.
+    """
+
+    def __init__(self, capacity: int, dim: int, parent: Optional["FeatureRows"] = None):
+        self.capacity, self.dim = int(capacity), int(dim)
+        self.rows_per_block = max(1, ROW_BLOCK_FLOATS // self.dim)
+        self.num_blocks = -(-self.capacity // self.rows_per_block)
+        # A fork's blocks are the ones it copied, in copy order; np.zeros is calloc'd: no memory is
+        # touched until a block is copied in.
+        self._blocks = np.zeros((self.num_blocks, self.rows_per_block, self.dim), np.float32)
+        self._parent = parent
+        self.filled = parent.filled if parent is not None else 0   # 1 + the highest slot written
+        self.version = 0       # counts writes: a frozen snapshot is current while it is unchanged
+        self._copy_ids: list[int] = []                        # forks: block of self._blocks[k]
+        self._copy_at = np.full(self.num_blocks, -1, np.int64)   # forks: block -> k, -1: the parent's
+        self._pending: dict[bytes, np.ndarray] = {}   # queued queries, not yet computed
+        self._done: dict[bytes, np.ndarray] = {}      # the latest batch's block dots, by query
+
+    # ------------------------------------------------------------ copies
+    def frozen(self) -> "FeatureRows":
+        """A read-only copy of these rows, for forks to read."""
+        out = FeatureRows(self.capacity, self.dim)
+        out._blocks = self.array_blocks()
+        out._blocks.flags.writeable = False
+        out.filled = self.filled
+        return out
+
+    def fork(self) -> "FeatureRows":
+        """Rows equal to these that read this store's blocks and copy a block before writing it."""
+        if self._blocks.flags.writeable:
+            raise ValueError("FeatureRows.fork: fork a frozen() snapshot; these rows may still change")
+        return FeatureRows(self.capacity, self.dim, parent=self)
+
+    def array_blocks(self) -> np.ndarray:
+        """All blocks as one (num_blocks, rows_per_block, dim) array (a copy)."""
+        if self._parent is None:
+            return self._blocks.copy()
+        out = self._parent._blocks.copy()
+        if self._copy_ids:
+            out[self._copy_ids] = self._blocks[:len(self._copy_ids)]
+        return out
+
+    def array(self) -> np.ndarray:
+        """The rows as a (capacity, dim) array: a read-only view, or for a fork a copy."""
+        if self._parent is None:
+            out = self._blocks.reshape(-1, self.dim)[:self.capacity]
+            out = out.view()
+            out.flags.writeable = False
+            return out
+        return self.array_blocks().reshape(-1, self.dim)[:self.capacity]
+
+    # ------------------------------------------------------------ write
+    def _writable_block(self, b: int) -> np.ndarray:
+        if self._parent is None:
+            return self._blocks[b]
+        k = int(self._copy_at[b])
+        if k < 0:   # copy on write
+            k = len(self._copy_ids)
+            self._blocks[k] = self._parent._blocks[b]
+            self._copy_ids.append(b)
+            self._copy_at[b] = k
+        return self._blocks[k]
+
+    def __setitem__(self, slot: int, feature: np.ndarray) -> None:
+        b, r = divmod(int(slot), self.rows_per_block)
+        self._writable_block(b)[r] = feature
+        self.filled = max(self.filled, int(slot) + 1)
+        self.version += 1
+        self._pending.clear()
+        self._done.clear()
+
+    def row(self, slot: int) -> np.ndarray:
+        """The stored row of a slot (a view; read it, do not write it)."""
+        b, r = divmod(int(slot), self.rows_per_block)
+        if self._parent is not None and self._copy_at[b] < 0:
+            return self._parent._blocks[b, r]
+        return self._blocks[b if self._parent is None else int(self._copy_at[b]), r]
+
+    def load(self, rows: np.ndarray, filled: int) -> None:
+        """Replace every row with ``rows`` (capacity, dim), slots [0, filled) in use."""
+        if self._parent is not None or not self._blocks.flags.writeable:
+            raise ValueError("FeatureRows.load: a fork or a frozen snapshot is not loaded into")
+        self._blocks.reshape(-1, self.dim)[:self.capacity] = rows
+        self.filled = int(filled)
+        self.version += 1
+        self._pending.clear()
+        self._done.clear()
+
+    # ------------------------------------------------------------ read
+    def queue(self, feature: np.ndarray) -> None:
+        """Announce a query that a :meth:`dots` will ask for soon: the queries queued until then are
+        computed in one pass over the blocks (a fork queues on its parent, whose blocks it reads)."""
+        if self._parent is not None:
+            self._parent.queue(feature)
+            return
+        f = np.ascontiguousarray(feature, dtype=np.float32).reshape(-1)
+        if self._done:   # a new batch begins
+            self._done.clear()
+        self._pending.setdefault(f.tobytes(), f)
+
+    def _own_dots(self, f: np.ndarray) -> np.ndarray:
+        """(blocks in use, rows_per_block) dots of this store's own blocks (no fork's copies)."""
+        nb = -(-self.filled // self.rows_per_block)
+        key = f.tobytes()
+        if key in self._pending:
+            queries = list(self._pending.values())
+            out = [np.empty((nb, self.rows_per_block), np.float32) for _ in queries]
+            for start in range(0, nb, QUERY_CHUNK_BLOCKS):
+                stop = min(start + QUERY_CHUNK_BLOCKS, nb)
+                for q, o in zip(queries, out):
+                    np.matmul(self._blocks[start:stop], q, out=o[start:stop])
+            self._done = dict(zip(self._pending, out))
+            self._pending.clear()
+        done = self._done.get(key)
+        return done if done is not None else self._blocks[:nb] @ f
+
+    def dots(self, feature: np.ndarray) -> np.ndarray:
+        """(filled,) float32 dot products of ``feature`` with the rows of slots [0, filled)."""
+        f = np.ascontiguousarray(feature, dtype=np.float32).reshape(-1)
+        if self._parent is None:
+            return self._own_dots(f).reshape(-1)[:self.filled]
+        nb = -(-self.filled // self.rows_per_block)
+        out = np.zeros((nb, self.rows_per_block), np.float32)
+        base = self._parent._own_dots(f)
+        out[:len(base)] = base
+        if self._copy_ids:   # the blocks this fork wrote into
+            out[self._copy_ids] = self._blocks[:len(self._copy_ids)] @ f
+        return out.reshape(-1)[:self.filled]
+
+
 # --------------------------------------------------------------------- episodic memory
+SLOT_ARRAYS = ("norms", "actions", "rewards", "surprises", "phases", "owners", "episodes", "steps", "orders")
+"""EpisodicMemory's per-slot arrays besides the f(o) rows (small: copied whole by a fork)."""
+
+
 class EpisodicMemory:
     """Bounded store of surprising experiences, kept for the whole run (Eq. 7, Eqs. 19-22)."""
 
@@ -252,8 +414,8 @@ class EpisodicMemory:
         self.cfg = cfg
         self.capacity, self.feature_dim, self.action_dim = int(cfg.episodic_capacity), int(feature_dim), int(action_dim)
         C = self.capacity
-        self.features = np.zeros((C, self.feature_dim), dtype=np.float32)
-        self.norms = np.zeros(C, dtype=np.float64)   # ||features[i]||, kept so a query is one gemv
+        self.rows = FeatureRows(C, self.feature_dim)  # f(e.o) by slot
+        self.norms = np.zeros(C, dtype=np.float64)   # ||f(e.o)||, kept so a query is one pass over the rows
         self.actions = np.zeros((C, self.action_dim), dtype=np.float32)
         self.rewards = np.zeros(C, dtype=np.float64)
         self.surprises = np.zeros(C, dtype=np.float64)
@@ -266,6 +428,29 @@ class EpisodicMemory:
         self.writes = 0
         self.tau = float(cfg.tau_0)
         self.recent_surprise: deque = deque(maxlen=cfg.surprise_window)
+        self._snapshot: FeatureRows | None = None   # the rows as the latest fork() froze them
+        self._snapshot_version = -1                   # rows.version when they were frozen
+
+    @property
+    def features(self) -> np.ndarray:
+        """f(e.o) of every slot, (capacity, feature_dim) float32, read-only."""
+        return self.rows.array()
+
+    def fork(self) -> "EpisodicMemory":
+        """A copy of this memory that stores and computes what ``copy.deepcopy(self)`` would, bit for
+        bit, without copying the f(o) rows for each copy: forks read one frozen snapshot of them, taken
+        at the first fork after the rows last changed, and each copies a block of rows only before its
+        first write into it (FeatureRows). Nothing a fork does reaches this memory. Evaluation episodes
+        each get one (CognitionBatch.for_evaluation); the snapshot stays with this memory for the next."""
+        if self._snapshot is None or self._snapshot_version != self.rows.version:
+            self._snapshot, self._snapshot_version = self.rows.frozen(), self.rows.version
+        out = EpisodicMemory(self.cfg, self.feature_dim, self.action_dim)
+        out.rows = self._snapshot.fork()
+        for k in SLOT_ARRAYS:
+            getattr(out, k)[:] = getattr(self, k)
+        out.size, out.writes, out.tau = self.size, self.writes, self.tau
+        out.recent_surprise.extend(self.recent_surprise)
+        return out
 
     def update_threshold(self) -> float:
         """Eq. 20: tau_t = beta tau_{t-1} + (1 - beta) median({s_{t-k}}_{k=1..K_s}).
@@ -300,8 +485,8 @@ class EpisodicMemory:
                 return False
             ties = np.flatnonzero(self.surprises == s_min)
             i = int(ties[np.argmin(self.orders[ties])])
-        self.features[i] = feature
-        self.norms[i] = float(np.linalg.norm(self.features[i]))
+        self.rows[i] = feature
+        self.norms[i] = float(np.linalg.norm(self.rows.row(i)))
         self.actions[i] = action_vec
         self.rewards[i] = reward
         self.surprises[i] = s
@@ -323,19 +508,16 @@ class EpisodicMemory:
         return idx if not recent.any() else idx[~recent]
 
     def cosines_all(self, feature: np.ndarray) -> np.ndarray:
-        """cos(f, f(e.o)) for every filled slot (rows of norm 0 give 0): one gemv on a view."""
+        """cos(f, f(e.o)) for every filled slot (rows of norm 0 give 0): one pass over the rows."""
         n = self.size
         f = np.asarray(feature, dtype=np.float32).reshape(-1)
-        dots = (self.features[:n] @ f).astype(np.float64)
+        dots = self.rows.dots(f)[:n].astype(np.float64)
         denom = self.norms[:n] * float(np.linalg.norm(f))
         return np.divide(dots, denom, out=np.zeros(n), where=denom > 1e-8)
 
     def state_dict(self) -> dict:
         return {
-            "features": self.features.copy(), "norms": self.norms.copy(), "actions": self.actions.copy(),
-            "rewards": self.rewards.copy(),
-            "surprises": self.surprises.copy(), "phases": self.phases.copy(), "owners": self.owners.copy(),
-            "episodes": self.episodes.copy(), "steps": self.steps.copy(), "orders": self.orders.copy(),
+            "features": self.features.copy(), **{k: getattr(self, k).copy() for k in SLOT_ARRAYS},
             "size": int(self.size), "writes": int(self.writes), "tau": float(self.tau),
             "recent_surprise": np.asarray(self.recent_surprise, dtype=np.float64),
         }
@@ -351,6 +533,7 @@ class EpisodicMemory:
             raise ValueError(f"{o} state size {size} invalid for capacity {C}")
         if rs.shape[0] > self.cfg.surprise_window:
             raise ValueError(f"{o} state has {rs.shape[0]} recent surprises, window is {self.cfg.surprise_window}")
+        self.rows.load(checked.pop("features"), size)
         for k, v in checked.items():
             getattr(self, k)[:] = v
         self.size, self.writes, self.tau = size, int(state["writes"]), float(state["tau"])

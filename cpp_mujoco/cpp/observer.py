@@ -272,6 +272,9 @@ class CognitionEval(Observer):
         handed = _handed(self.cog, self._last, np.asarray(step["is_first"], bool))
         return {**self.aff.channel(self._maps), "wm_cond": handed["wm_cond"], "ac_cond": handed["ac_cond"]}
 
+    def prefetch(self, step: dict[str, np.ndarray], agent_info: dict[str, Any]) -> None:
+        self.cog.prefetch(np.asarray(agent_info["embed"]))   # cosines with the run's memory, batched
+
     def on_policy(self, step: dict[str, np.ndarray], agent_info: dict[str, Any]) -> None:
         self._last = _observe(self.cog, step, agent_info, self._maps, self._score, self.image_key)
         self._observed = True

@@ -101,14 +101,34 @@ class CognitionBatch:
     def for_evaluation(self, num_envs: int) -> "CognitionBatch":
         """A batch for `num_envs` evaluation envs that starts from copies of this batch's feature
         statistics and episodic memory (the run's memory; eval env i copies env i mod N's when not
-        shared) with fresh phases, working memories and regulators. It never writes back here."""
+        shared) with fresh phases, working memories and regulators. It never writes back here.
+
+        The memory copies are forks (EpisodicMemory.fork): equal to deep copies in every value they
+        give, they read one frozen snapshot of the run's f(o) rows instead of copying them per
+        evaluation episode, and the forks of one snapshot can compute their cosines together
+        (:meth:`prefetch`)."""
         ev = CognitionBatch(self.cfg, num_envs, self.feature_dim, self.action_dim)
         ev.features = copy.deepcopy(self.features)
-        shared = copy.deepcopy(self.memory[0].episodic) if self.cfg.shared_episodic else None
+        shared = self.memory[0].episodic.fork() if self.cfg.shared_episodic else None
         for i, mem in enumerate(ev.memory):
-            mem.episodic = shared if shared is not None else copy.deepcopy(self.memory[i % self.num_envs].episodic)
+            mem.episodic = shared if shared is not None else self.memory[i % self.num_envs].episodic.fork()
             mem.owner = self.num_envs + i  # writer ids of their own: the recency exclusion never hides run memories
         return ev
+
+    def prefetch(self, embedding) -> None:
+        """Announce the embeddings the next :meth:`observe` gets, (N, D) as there: their features'
+        cosines with the episodic memory are then computed in one pass over its rows with the other
+        queries announced on the same rows (other envs of this batch, other evaluation batches forked
+        from the same run memory), the same values as without it. Optional; changes no state."""
+        if not self.cfg.memory.enabled:
+            return
+        emb = np.asarray(embedding, dtype=np.float32).reshape(self.num_envs, self.feature_dim)
+        self._queue(self.features(emb, update=False))   # what observe's call computes before it updates the mean
+
+    def _queue(self, feats: np.ndarray) -> None:
+        for mem, f in zip(self.memory, feats):
+            if mem.episodic.size:
+                mem.episodic.rows.queue(f)
 
     @property
     def context_dim(self) -> int:
@@ -137,6 +157,8 @@ class CognitionBatch:
         r_err = np.abs(r - r_hat)
         eps_o = np.asarray(obs_error, dtype=np.float64).reshape(N)
         feats = self.features(emb)
+        if self.cfg.memory.enabled and self.num_envs > 1:   # the envs' cosines in one pass over each memory
+            self._queue(feats)
         out = CognitionOutput(
             phase=np.zeros(N, np.int64), phase_onehot=np.zeros((N, 3), np.float32),
             context=np.zeros((N, self.context_dim), np.float32), entropy_scale=np.zeros(N, np.float32),

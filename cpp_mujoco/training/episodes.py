@@ -56,7 +56,9 @@ class PerEpisode(Observer):
     from the run's and is never shared with the episodes batched beside it or played before it.
     Acts as one evaluator of the whole batch: what depends only on the step's frames (the U-Net's
     maps, `Observer.batch_inputs`) is computed once for all rows by slot 0's evaluators, each
-    slot's evaluators get their row of it in their step, and their fields are stacked."""
+    slot's evaluators get their row of it in their step, and their fields are stacked. After the
+    policy, every slot's evaluators see their row in `Observer.prefetch` before any gets `on_policy`
+    (CPP's episodes compute their cosines with the run's episodic memory in one pass)."""
 
     def __init__(self, observers: list[Observer], num_envs: int):
         self.observers = observers
@@ -70,7 +72,7 @@ class PerEpisode(Observer):
         return [o.evaluator(1) for o in self.observers]
 
     def restart(self, i: int) -> None:
-        if i in self._unused:   # still fresh: a copy of CPP's memory costs tens of ms
+        if i in self._unused:   # still fresh: no need to build (and copy the run's state into) others
             self._unused.discard(i)
         else:
             self.slots[i] = self._fresh()
@@ -91,9 +93,11 @@ class PerEpisode(Observer):
         return {k: np.concatenate([row[k] for row in self._rows]) for k in keys}
 
     def on_policy(self, step: dict[str, np.ndarray], agent_info: dict[str, Any]) -> None:
-        for i, (evaluators, row) in enumerate(zip(self.slots, self._rows)):
-            for e in evaluators:
-                e.on_policy(row, _row(agent_info, i))
+        infos = [_row(agent_info, i) for i in range(len(self.slots))]
+        for phase in ("prefetch", "on_policy"):   # every slot announces its row before any acts on it
+            for evaluators, row, info in zip(self.slots, self._rows, infos):
+                for e in evaluators:
+                    getattr(e, phase)(row, info)
 
 
 def run_episodes(agent, env_fn: Callable[[], gym.Env], seeds: list[int], parallel: int = 8,

@@ -257,3 +257,89 @@ def test_newcomer_tying_the_lowest_replaces_the_older_entry():
     assert em.insert(E1, np.zeros(2), 3.0, 0.5, 0)            # tie with slot 0: the older one goes
     np.testing.assert_allclose(em.rewards, [3.0, 2.0])
     assert em.orders.tolist() == [2, 1]
+
+
+# ------------------------------------------------------------------ f(o) rows: forks and queued queries
+BIG_D = 2048   # 32 rows per FeatureRows block: a memory of a few hundred slots spans several blocks
+
+
+def full_memory(rng, capacity=200, D=BIG_D, A=4):
+    em = EpisodicMemory(MemoryConfig(episodic_capacity=capacity), D, A)
+    for i in range(capacity):
+        em.insert(rng.normal(size=D).astype(np.float32), np.eye(A, dtype=np.float32)[i % A], float(rng.random()),
+                  1.0 + float(rng.random()), i % 3, owner=0, episode=1, step=i)
+    assert em.rows.num_blocks > 4
+    return em
+
+
+def test_fork_stores_and_computes_what_a_deep_copy_does_bit_for_bit():
+    """A fork (an evaluation episode's memory) and a deep copy of the run's memory take the same
+    writes (Eq. 7 offers, evictions at capacity, plus an empty-slot append on a half-full memory):
+    every cosine and every stored array stays equal to the bit, and the run's memory is untouched."""
+    rng = np.random.default_rng(0)
+    for capacity, fill in ((200, 200), (200, 90)):
+        run = full_memory(rng, capacity)
+        if fill < capacity:
+            run = EpisodicMemory(run.cfg, BIG_D, 4)
+            for i in range(fill):
+                run.insert(rng.normal(size=BIG_D).astype(np.float32), np.zeros(4), 0.0, 1.0 + i, 0)
+        before = copy.deepcopy(run.state_dict())
+        fork, ref = run.fork(), copy.deepcopy(run)
+        mem_f, mem_r = DualMemory(run.cfg, BIG_D, 4, episodic=fork, owner=1), DualMemory(run.cfg, BIG_D, 4, episodic=ref, owner=1)
+        for t in range(60):
+            f = rng.normal(size=BIG_D).astype(np.float32)
+            np.testing.assert_array_equal(mem_f.cosines(f)[1], mem_r.cosines(f)[1])
+            np.testing.assert_array_equal(mem_f.context(f, t % 3), mem_r.context(f, t % 3))
+            s = float(rng.random() * 3)
+            assert mem_f.write(f, t % 4, 0.5, s, t % 3) == mem_r.write(f, t % 4, 0.5, s, t % 3)
+        assert fork.writes > run.writes and (fork.size > fill or fill == capacity)   # appended or evicted
+        for key, val in ref.state_dict().items():
+            np.testing.assert_array_equal(fork.state_dict()[key], val, err_msg=key)
+        for key, val in before.items():
+            np.testing.assert_array_equal(run.state_dict()[key], val, err_msg=key)
+        # copy on write: the fork reads the run's snapshot where it never wrote, and its own copy where it did
+        snapshot, R = fork.rows._parent._blocks, fork.rows.rows_per_block
+        written = {int(i) // R for i in np.flatnonzero(fork.orders >= run.writes)}
+        assert 0 < len(written) < fork.rows.num_blocks
+        for b in range(fork.rows.num_blocks):
+            assert np.shares_memory(fork.rows.row(b * R), snapshot) == (b not in written)
+
+
+def test_forks_share_one_snapshot_until_the_run_memory_changes():
+    rng = np.random.default_rng(1)
+    run = full_memory(rng)
+    a, b = run.fork(), run.fork()
+    assert a.rows._parent is b.rows._parent
+    f = rng.normal(size=BIG_D).astype(np.float32)
+    run.insert(f, np.zeros(4), 0.0, 9.0, 0)                     # evicts a slot of the run's memory
+    c = run.fork()
+    assert c.rows._parent is not a.rows._parent
+    i = int(np.flatnonzero(run.surprises == 9.0)[0])
+    np.testing.assert_array_equal(c.features[i], f)
+    assert not np.array_equal(a.features[i], f)                  # the earlier forks keep what they forked
+    with pytest.raises(ValueError, match="frozen"):
+        run.rows.fork()
+
+
+def test_queued_queries_give_the_bits_of_one_query_at_a_time():
+    """Queries queued on one memory, or on forks of one snapshot, are computed in one pass over the
+    blocks: each gets exactly the cosines it gets alone, whatever the others; a write between queue
+    and read is seen."""
+    rng = np.random.default_rng(2)
+    run = full_memory(rng)
+    queries = rng.normal(size=(5, BIG_D)).astype(np.float32)
+    alone = [copy.deepcopy(run).cosines_all(q) for q in queries]
+    for q in queries:
+        run.rows.queue(q)
+    for q, ref in zip(queries[::-1], alone[::-1]):
+        np.testing.assert_array_equal(run.cosines_all(q), ref)
+    forks = [run.fork() for _ in queries]
+    forks[1].insert(queries[0], np.zeros(4), 0.0, 5.0, 0)       # one fork has a block of its own
+    own = copy.deepcopy(forks[1]).cosines_all(queries[1])
+    for fork, q in zip(forks, queries):
+        fork.rows.queue(q)
+    for i, (fork, q) in enumerate(zip(forks, queries)):
+        np.testing.assert_array_equal(fork.cosines_all(q), own if i == 1 else alone[i])
+    run.rows.queue(queries[2])
+    run.insert(queries[3], np.zeros(4), 0.0, 6.0, 0)
+    np.testing.assert_array_equal(run.cosines_all(queries[2]), copy.deepcopy(run).cosines_all(queries[2]))

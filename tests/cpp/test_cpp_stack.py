@@ -12,6 +12,7 @@ from cpp_mujoco.cpp import (
     EXPLORE,
     CognitionBatch,
     CognitionConfig,
+    MemoryConfig,
     cognitive_reward,
     context_dim,
     context_layout,
@@ -183,3 +184,36 @@ def test_for_evaluation_copies_the_run_memory_and_never_writes_back(shared):
         ev.commit(rng.integers(0, A, 2))
     assert pickle.dumps(run_batch.state_dict()) == before
     assert ev.features is not run_batch.features
+
+
+def test_evaluation_episodes_with_prefetch_play_as_deep_copies_of_the_run_memory():
+    """Three evaluation batches (one episode each, as training.episodes.PerEpisode makes them) play
+    side by side with their cosines prefetched together, against batches holding deep copies of the
+    run's memory (the old for_evaluation): every output of every step is equal to the bit."""
+    D_big, steps = 2048, 40   # the run's memory spans several FeatureRows blocks
+    rng = np.random.default_rng(3)
+    cfg = CognitionConfig(memory=MemoryConfig(episodic_capacity=300))
+    run_batch = CognitionBatch(cfg, N, D_big, A)
+    mem = run_batch.memory[0].episodic
+    for i in range(300):   # full: the episodes' writes evict
+        mem.insert(rng.normal(size=D_big).astype(np.float32), np.eye(A, dtype=np.float32)[i % A], float(rng.random()),
+                   0.2 + float(rng.random()), i % 3, owner=0, episode=1, step=i)
+    forks = [run_batch.for_evaluation(1) for _ in range(3)]
+    copies = []
+    for _ in range(3):
+        ref = CognitionBatch(cfg, 1, D_big, A)
+        ref.features = copy.deepcopy(run_batch.features)
+        ref.memory[0].episodic, ref.memory[0].owner = copy.deepcopy(mem), N
+        copies.append(ref)
+    for t in range(steps):
+        embs = [rng.normal(size=(1, D_big)) + 2.0 for _ in forks]
+        inputs = [(rng.random(1) < 0.1).astype(float), rng.random(1), rng.random(1) * 0.1, rng.random(1) * 0.3]
+        actions = rng.integers(0, A, 1)
+        for ev, emb in zip(forks, embs):   # all episodes announce their step before any observes it
+            ev.prefetch(emb)
+        for ev, ref, emb in zip(forks, copies, embs):
+            same(ev.observe(emb, *inputs), ref.observe(emb, *inputs))
+            np.testing.assert_array_equal(ev.commit(actions), ref.commit(actions))
+    for ev, ref in zip(forks, copies):
+        assert ev.memory[0].episodic.writes > mem.writes   # the episodes evicted memories for their own
+        np.testing.assert_array_equal(ev.memory[0].episodic.features, ref.memory[0].episodic.features)
