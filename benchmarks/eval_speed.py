@@ -4,7 +4,9 @@ A run of `--agent` at the `cpu` sizes is made with no updates (its networks as i
 cost of a step does not depend on what the weights learned), then its checkpoint plays the same
 `--episodes` held-out seeds with `--parallel` envs batched (training.episodes.run_episodes: the
 policy once per step on the whole batch, each row drawing from its episode's own generator; the
-evaluators, U-Net and cognition, per episode), one torch thread. It reports env steps/s per batch
+evaluators, U-Net and cognition, per episode), one torch thread and one BLAS thread for numpy
+(`--blas-threads`: a campaign cell evaluates with OMP_NUM_THREADS=1, and on a busy CPU numpy's
+default, a thread per core, makes a big gemv several times slower). It reports env steps/s per batch
 size, the speed-up over one env, and whether the episodes came out the same as with one env
 (returns, lengths and how often each action was taken; they should be, whatever the batch:
 docs/design.md "Training and evaluation").
@@ -12,12 +14,14 @@ docs/design.md "Training and evaluation").
 It also splits each run's time per env step into its pieces (`PIECES`, timed by wrapping those
 functions for the run): the env (step, reset, render), the policy (of which the prior's decode
 o_hat_t that CPP's epsilon_o needs), the U-Net maps, CPP's cognition (commit and reset; observe, of
-which the episodic memory's cosine gemv) and building each episode's evaluators (CPP: copying the
-run's episodic memory); the rest is the loop itself. An untrained run's episodic memory is empty;
-`--memory-fill 1` fills it to its capacity first (unit random features), the state of a trained
-run's memory, whose gemv is then part of every step.
+which the cosines with the episodic memory, one pass over its f(o) rows for the episodes of a step)
+and building each episode's evaluators (CPP: forking the run's episodic memory); the rest is the
+loop itself. An untrained run's episodic memory is empty; `--memory-fill 1` fills it to its
+capacity first (unit random features), the state of a trained run's memory, whose cosines are then
+part of every step. `--baseline` shows another report's env steps/s beside these (the same command
+on the code before a change, in the same sitting: the figures move with the machine's load).
 
-    MUJOCO_GL=egl python benchmarks/eval_speed.py --agents dreamerv3 cpp --out benchmarks/results/eval_speed
+    MUJOCO_GL=egl python benchmarks/eval_speed.py --agents dreamerv3 cpp --memory-fill 0 1 --out benchmarks/results/eval_speed
 """
 
 from __future__ import annotations
@@ -25,13 +29,21 @@ from __future__ import annotations
 import argparse
 import contextlib
 import importlib
+import json
 import os
+import shlex
 import subprocess
 import sys
 import tempfile
 import time
 from collections import defaultdict
 from pathlib import Path
+
+if __name__ == "__main__":  # BLAS threads must be fixed before numpy loads (see --blas-threads)
+    _n = next((sys.argv[i + 1] for i, x in enumerate(sys.argv[:-1]) if x == "--blas-threads"), "1")
+    if _n != "0":
+        for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+            os.environ.setdefault(_var, _n)
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from report import command_line, write_report  # noqa: E402
@@ -138,7 +150,9 @@ def time_eval(logdir: Path, episodes: int, parallel: int, memory_fill: float = 0
 def markdown(report: dict) -> str:
     a = report["args"]
     lines = ["# Evaluation throughput", "", f"Command: `{report['command']}`", "",
-             f"Machine: {report['cpu']}, one torch thread; load average {report['load'][0]:.1f} before, "
+             f"Machine: {report['cpu']}, one torch thread, "
+             f"{'BLAS threads ' + report['blas_threads'] if report.get('blas_threads') else 'BLAS threads by default'}; "
+             f"load average {report['load'][0]:.1f} before, "
              f"{report['load'][1]:.1f} after. {a['task']}, `{a['preset']}` recipe, untrained networks, "
              f"{a['episodes']} held-out episodes of at most {a['limit']} steps, played by the actor's mode with "
              "N envs batched. Memory: the episodic memory's entries at the start of each episode (a trained "
@@ -167,7 +181,30 @@ def markdown(report: dict) -> str:
             lines.append(f"| {name.split('@')[0]} | {r['memory_size']} | {r['parallel']} | "
                          f"{1000 / r['env_steps_per_s']:.2f} | " + " | ".join(f"{ms.get(p, 0.0):.2f}" for p in pieces)
                          + " |")
+    if "baseline" in report:
+        lines += baseline_table(report)
     return "\n".join(lines) + "\n"
+
+
+def baseline_table(report: dict) -> list[str]:
+    """Markdown lines: env steps/s of the baseline report (`--baseline`) and of this one, row by row,
+    and whether both played the same episodes (returns, lengths, action counts)."""
+    base = report["baseline"]
+    lines = ["", f"Against the baseline, {base['label']} (`{base['command']}`; load average {base['load'][0]:.1f} "
+             f"before, {base['load'][1]:.1f} after): env steps/s, and ms per env step of cognition observe plus "
+             "evaluators built:", "",
+             "| agent | memory | N envs | baseline env steps/s | env steps/s | speed-up | baseline observe + built ms "
+             "| observe + built ms | same episodes |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---|"]
+    cost = ("cognition observe", "evaluators built")
+    for name, rows in report["runs"].items():
+        for r, b in zip(rows, base["runs"].get(name, [])):
+            same = r["lengths"] == b["lengths"] and r["actions"] == b["actions"] and r["returns"] == b["returns"]
+            lines.append(f"| {name.split('@')[0]} | {r['memory_size']} | {r['parallel']} | {b['env_steps_per_s']:.1f} | "
+                         f"{r['env_steps_per_s']:.1f} | {r['env_steps_per_s'] / b['env_steps_per_s']:.2f}x | "
+                         f"{sum(b['ms_per_step'].get(k, 0.0) for k in cost):.2f} | "
+                         f"{sum(r['ms_per_step'].get(k, 0.0) for k in cost):.2f} | {'yes' if same else 'no'} |")
+    return lines
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -182,6 +219,13 @@ def main(argv: list[str] | None = None) -> None:
                    help="fill CPP's episodic memory to these fractions of its capacity, one set of runs each "
                         "(0: as the untrained run left it, empty)")
     p.add_argument("--out", default=None, help="write OUT.json and OUT.md")
+    p.add_argument("--blas-threads", default="1",
+                   help="numpy's BLAS threads (OPENBLAS/OMP/MKL_NUM_THREADS unless already set; 0: the library's "
+                        "default, every core), as the campaign's evaluations run (OMP_NUM_THREADS=1 per cell); "
+                        "takes effect when run as a script")
+    p.add_argument("--baseline", default=None, metavar="JSON",
+                   help="an earlier report of the same command (e.g. on the code before a change) to compare with")
+    p.add_argument("--baseline-label", default="baseline", help="what the baseline is, for the table")
     args = p.parse_args(argv)
     if args.parallel[0] != 1:
         p.error("--parallel must start with 1: the speed-ups are against one env")
@@ -198,8 +242,13 @@ def main(argv: list[str] | None = None) -> None:
                 name = f"{agent}@{fill:g}"
                 runs[name] = [time_eval(logdir, args.episodes, n, fill) for n in args.parallel]
                 print(name, [round(r["env_steps_per_s"], 1) for r in runs[name]], flush=True)
-    report = {"command": command_line("eval_speed.py", argv), "cpu": cpu_name(), "args": vars(args),
-              "load": [load, os.getloadavg()[0]], "runs": runs}
+    quoted = [shlex.quote(a) for a in (argv if argv is not None else sys.argv[1:])]
+    report = {"command": command_line("eval_speed.py", quoted), "cpu": cpu_name(), "args": vars(args),
+              "blas_threads": os.environ.get("OPENBLAS_NUM_THREADS"), "load": [load, os.getloadavg()[0]], "runs": runs}
+    if args.baseline:
+        base = json.loads(Path(args.baseline).read_text())
+        report["baseline"] = {"label": args.baseline_label, "command": base["command"], "load": base["load"],
+                              "runs": base["runs"]}
     write_report(args.out, report, markdown(report))
 
 
