@@ -38,12 +38,22 @@ class RecordActions(gym.Wrapper):
         return self.env.step(action)
 
 
-def play(agent_name: str, parallel: int, mode: str = "mode") -> tuple[dict[int, list[int]], list[tuple]]:
-    """A freshly built debug agent (fixed init seed, untrained) plays SEEDS with `parallel` envs."""
+def play(agent_name: str, parallel: int, mode: str = "mode", full_memory: bool = False
+         ) -> tuple[dict[int, list[int]], list[tuple]]:
+    """A freshly built debug agent (fixed init seed, untrained) plays SEEDS with `parallel` envs;
+    `full_memory`: CPP's episodic memory filled to capacity first (unit random features), as a
+    trained run's is, so that every step's cosines read the run's rows (cpp.memory.FeatureRows)."""
     cfg = resolve({"run.agent": agent_name, "env.max_episode_steps": STEPS,
                    "run.logdir": "unused"}, ["debug"])
     obs_space, act_space = space_of(cfg)
     built = agent_registry.build(cfg, obs_space, act_space)
+    if full_memory:
+        mem = next(o.cog for o in built.observers if hasattr(o, "cog")).memory[0].episodic
+        rng = np.random.default_rng(0)
+        feats = rng.normal(size=(mem.capacity, mem.feature_dim)).astype(np.float32)
+        for i, f in enumerate(feats / np.linalg.norm(feats, axis=1, keepdims=True)):
+            mem.insert(f, np.eye(mem.action_dim, dtype=np.float32)[i % mem.action_dim], float(rng.random()),
+                       1.0 + float(rng.random()), i % 3)
     log: dict[int, list[int]] = {}
     torch.manual_seed(parallel)   # the global RNG differs per call: evaluation must not read it
     results = run_episodes(built.agent, lambda: RecordActions(make_task_env(cfg), log), SEEDS, parallel, mode,
@@ -51,16 +61,17 @@ def play(agent_name: str, parallel: int, mode: str = "mode") -> tuple[dict[int, 
     return log, [(r["seed"], r["return"], r["success"], r["steps"]) for r in results]
 
 
-@pytest.mark.parametrize("agent_name, mode", [("dreamerv3", "mode"), ("cpp", "mode"), ("dreamerv3", "sample")])
-def test_episodes_do_not_depend_on_the_batch(agent_name, mode, monkeypatch):
+@pytest.mark.parametrize("agent_name, mode, full_memory", [("dreamerv3", "mode", False), ("cpp", "mode", False),
+                                                         ("cpp", "mode", True), ("dreamerv3", "sample", False)])
+def test_episodes_do_not_depend_on_the_batch(agent_name, mode, full_memory, monkeypatch):
     monkeypatch.setenv("MUJOCO_GL", "egl")
     torch.set_num_threads(1)
-    actions, outcomes = play(agent_name, 1, mode)
+    actions, outcomes = play(agent_name, 1, mode, full_memory)
     assert sorted(actions) == SEEDS and all(len(a) == STEPS for a in actions.values())
     # The untrained actor does not repeat one action everywhere: equal sequences are a real check.
     assert len({tuple(a) for a in actions.values()}) == len(SEEDS)
     for parallel in (2, 4):
-        batched_actions, batched_outcomes = play(agent_name, parallel, mode)
+        batched_actions, batched_outcomes = play(agent_name, parallel, mode, full_memory)
         for seed in SEEDS:
             np.testing.assert_array_equal(batched_actions[seed], actions[seed],
                                           err_msg=f"{agent_name} seed {seed} at parallel {parallel}")
