@@ -268,8 +268,9 @@ class FeatureRows:
     computed with it. So the two ways below give the bits of a plain store holding the same rows:
 
     * a fork (:meth:`fork`) reads its parent's blocks without copying them and copies a block into
-      storage of its own before its first write into it (copy on write); its parent must not change
-      while forks read it (EpisodicMemory.fork forks a frozen snapshot, :meth:`frozen`);
+      storage of its own before its first write into it (copy on write), or all blocks once its own
+      would cost more than its share of the parent's pass; its parent must not change while forks
+      read it (EpisodicMemory.fork forks a frozen snapshot, :meth:`frozen`);
     * queries queued on the same store (:meth:`queue`, a fork queues on its parent) are computed
       together on the first :meth:`dots` that asks for one of them, block chunk by block chunk, each
       query's gemv calls exactly those :meth:`dots` makes for it alone.
@@ -283,12 +284,13 @@ class FeatureRows:
         # touched until a block is copied in.
         self._blocks = np.zeros((self.num_blocks, self.rows_per_block, self.dim), np.float32)
         self._parent = parent
-        self.filled = parent.filled if parent is not None else 0   # 1 + the highest slot written
+        self.filled = parent.filled if parent is not None else 0   # 1 + the highest slot written: rows after are 0
         self.version = 0       # counts writes: a frozen snapshot is current while it is unchanged
         self._copy_ids: list[int] = []                        # forks: block of self._blocks[k]
         self._copy_at = np.full(self.num_blocks, -1, np.int64)   # forks: block -> k, -1: the parent's
         self._pending: dict[bytes, np.ndarray] = {}   # queued queries, not yet computed
         self._done: dict[bytes, np.ndarray] = {}      # the latest batch's block dots, by query
+        self.sharing = 1   # queries in the latest pass over these rows (a batch of forks' queries, or 1)
 
     # ------------------------------------------------------------ copies
     def frozen(self) -> "FeatureRows":
@@ -306,10 +308,12 @@ class FeatureRows:
         return FeatureRows(self.capacity, self.dim, parent=self)
 
     def array_blocks(self) -> np.ndarray:
-        """All blocks as one (num_blocks, rows_per_block, dim) array (a copy)."""
-        if self._parent is None:
-            return self._blocks.copy()
-        out = self._parent._blocks.copy()
+        """All blocks as one (num_blocks, rows_per_block, dim) array (a copy; rows from `filled` on
+        are zero, and only the blocks in use are copied into a calloc'd array)."""
+        out = np.zeros(self._blocks.shape, np.float32)
+        source = self._blocks if self._parent is None else self._parent._blocks
+        used = -(-(self.filled if self._parent is None else self._parent.filled) // self.rows_per_block)
+        out[:used] = source[:used]
         if self._copy_ids:
             out[self._copy_ids] = self._blocks[:len(self._copy_ids)]
         return out
@@ -333,7 +337,20 @@ class FeatureRows:
             self._blocks[k] = self._parent._blocks[b]
             self._copy_ids.append(b)
             self._copy_at[b] = k
+            # A fork's cosines cost its share of the parent's pass plus a pass over its own blocks; past
+            # 1 - 1/sharing of the blocks in use a copy of all of them is cheaper (a fork alone copies
+            # them at its first write: what a deep copy costs, paid only by an episode that writes).
+            in_use = max(-(-self.filled // self.rows_per_block), b + 1)
+            if len(self._copy_ids) > (1.0 - 1.0 / self._parent.sharing) * in_use:
+                self._detach()
+                return self._blocks[b]
         return self._blocks[k]
+
+    def _detach(self) -> None:
+        """Become a plain store holding all rows (the same bits: the same blocks)."""
+        self._blocks = self.array_blocks()
+        self._parent, self._copy_ids = None, []
+        self._copy_at[:] = -1
 
     def __setitem__(self, slot: int, feature: np.ndarray) -> None:
         b, r = divmod(int(slot), self.rows_per_block)
@@ -355,7 +372,8 @@ class FeatureRows:
         if self._parent is not None or not self._blocks.flags.writeable:
             raise ValueError("FeatureRows.load: a fork or a frozen snapshot is not loaded into")
         self._blocks.reshape(-1, self.dim)[:self.capacity] = rows
-        self.filled = int(filled)
+        nonzero = np.flatnonzero(np.asarray(rows).any(axis=1))   # rows from `filled` on must be zero
+        self.filled = max(int(filled), int(nonzero[-1]) + 1 if nonzero.size else 0)
         self.version += 1
         self._pending.clear()
         self._done.clear()
@@ -385,8 +403,12 @@ class FeatureRows:
                     np.matmul(self._blocks[start:stop], q, out=o[start:stop])
             self._done = dict(zip(self._pending, out))
             self._pending.clear()
+            self.sharing = len(queries)
         done = self._done.get(key)
-        return done if done is not None else self._blocks[:nb] @ f
+        if done is None:
+            self.sharing = 1
+            done = self._blocks[:nb] @ f
+        return done
 
     def dots(self, feature: np.ndarray) -> np.ndarray:
         """(filled,) float32 dot products of ``feature`` with the rows of slots [0, filled)."""

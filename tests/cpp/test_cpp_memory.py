@@ -297,12 +297,36 @@ def test_fork_stores_and_computes_what_a_deep_copy_does_bit_for_bit():
             np.testing.assert_array_equal(fork.state_dict()[key], val, err_msg=key)
         for key, val in before.items():
             np.testing.assert_array_equal(run.state_dict()[key], val, err_msg=key)
-        # copy on write: the fork reads the run's snapshot where it never wrote, and its own copy where it did
-        snapshot, R = fork.rows._parent._blocks, fork.rows.rows_per_block
-        written = {int(i) // R for i in np.flatnonzero(fork.orders >= run.writes)}
-        assert 0 < len(written) < fork.rows.num_blocks
-        for b in range(fork.rows.num_blocks):
-            assert np.shares_memory(fork.rows.row(b * R), snapshot) == (b not in written)
+
+
+def test_forks_copy_the_blocks_they_write_while_they_share_a_pass():
+    """Four forks whose cosines come from one pass over the snapshot copy only the blocks they write,
+    until their own blocks would cost more than their share of that pass (over 3/4 of the blocks):
+    then they hold all rows. A fork alone holds all rows from its first write (a deep copy's cost,
+    paid only by an episode that writes). The values are a deep copy's throughout."""
+    rng = np.random.default_rng(4)
+    run = full_memory(rng)
+    forks = [run.fork() for _ in range(4)]
+    snapshot, R, nb = forks[0].rows._parent._blocks, forks[0].rows.rows_per_block, forks[0].rows.num_blocks
+    ref = copy.deepcopy(run)
+    queries = rng.normal(size=(4, BIG_D)).astype(np.float32)
+    for fork, q in zip(forks, queries):
+        fork.rows.queue(q)
+    for fork, q in zip(forks, queries):
+        fork.cosines_all(q)
+    fork = forks[0]
+    for b in range(nb):
+        f = rng.normal(size=BIG_D).astype(np.float32)
+        for m in (fork, ref):
+            m.rows[b * R], m.norms[b * R] = f, float(np.linalg.norm(f))
+        np.testing.assert_array_equal(fork.cosines_all(queries[0]), ref.cosines_all(queries[0]))
+        shared = [np.shares_memory(fork.rows.row(c * R), snapshot) for c in range(nb)]
+        assert shared == ([c > b for c in range(nb)] if b + 1 <= 0.75 * nb else [False] * nb), b
+    alone = run.fork()
+    alone.cosines_all(rng.normal(size=BIG_D).astype(np.float32))   # a query of its own: a pass for one
+    assert all(np.shares_memory(alone.rows.row(c * R), snapshot) for c in range(nb))
+    alone.insert(queries[1], np.zeros(4), 0.0, 9.0, 0)
+    assert not any(np.shares_memory(alone.rows.row(c * R), snapshot) for c in range(nb))
 
 
 def test_forks_share_one_snapshot_until_the_run_memory_changes():
@@ -334,7 +358,7 @@ def test_queued_queries_give_the_bits_of_one_query_at_a_time():
     for q, ref in zip(queries[::-1], alone[::-1]):
         np.testing.assert_array_equal(run.cosines_all(q), ref)
     forks = [run.fork() for _ in queries]
-    forks[1].insert(queries[0], np.zeros(4), 0.0, 5.0, 0)       # one fork has a block of its own
+    forks[1].insert(queries[0], np.zeros(4), 0.0, 5.0, 0)       # one fork has written: rows of its own
     own = copy.deepcopy(forks[1]).cosines_all(queries[1])
     for fork, q in zip(forks, queries):
         fork.rows.queue(q)
