@@ -150,7 +150,9 @@ def _fork(args) -> None:
 
 def _eval(args) -> None:
     from cpp_mujoco.evaluation.evaluate import eval_path, evaluate_run
+    from cpp_mujoco.training.loop import set_threads
 
+    set_threads(args.threads)
     for run in args.runs:
         report = evaluate_run(run, episodes=args.episodes, parallel=args.parallel, checkpoint=args.checkpoint,
                               mode=args.mode, task_defaults=args.task_defaults, split=args.seeds, progress=True)
@@ -256,6 +258,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seeds", choices=("test", "validation"), default="test",
                    help="the protocol's held-out test seeds, or validation seeds apart from them, to choose "
                         "a checkpoint by without playing the test seeds (writes eval[-task]-validation.json)")
+    p.add_argument("--threads", type=int, default=0,
+                   help="torch and BLAS threads (0: half the cores, as train; speed only)")
     p.set_defaults(fn=_eval)
 
     p = sub.add_parser("table", help="Tables 2-4 (Markdown + CSV) and learning curves from evaluated runs")

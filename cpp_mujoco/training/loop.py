@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import random
 import signal
 import threading
@@ -36,9 +37,10 @@ from typing import Any, Callable
 import gymnasium as gym
 import numpy as np
 import torch
+from threadpoolctl import threadpool_limits
 
-from cpp_mujoco.core.actions import ActionSpec
 from cpp_mujoco import agents as agent_registry
+from cpp_mujoco.core.actions import ActionSpec
 from cpp_mujoco.training import checkpoint as ckpt
 from cpp_mujoco.training import replay_files
 from cpp_mujoco.training.config import TrainConfig, config_diff
@@ -53,12 +55,14 @@ COUNTERS = ("env_steps", "updates", "episodes", "successes", "iteration")
 
 
 def set_threads(threads: int) -> None:
-    """torch intra-op threads. Auto: half the cores. On a 2-core CPU torch's spinning OpenMP
-    threads fight the renderer's (Mesa llvmpipe) threads: 2 threads made a debug update ~6x
-    slower than 1 in the full loop."""
-    import os
-
-    torch.set_num_threads(threads if threads > 0 else max(1, (os.cpu_count() or 2) // 2))
+    """torch intra-op threads and numpy's BLAS threads (CPP's memory reads). Auto: half the cores.
+    On a 2-core CPU torch's spinning OpenMP threads fight the renderer's (Mesa llvmpipe) threads:
+    2 threads made a debug update ~6x slower than 1 in the full loop, and numpy's two BLAS threads
+    made an evaluation of 8 CPP episodes take 98 s instead of 5.9 s on a busy machine
+    (benchmarks/results/eval_speed.md)."""
+    n = threads if threads > 0 else max(1, (os.cpu_count() or 2) // 2)
+    torch.set_num_threads(n)
+    threadpool_limits(n, user_api="blas")
 
 
 class IncompatibleConfig(ValueError):
