@@ -181,8 +181,10 @@ def _view(args) -> None:
     if not Path(args.policy).exists():
         raise ValueError(f"--policy must be one of {', '.join(POLICY_NAMES)} or a run/checkpoint directory; "
                          f"{args.policy!r} is neither")
+    from cpp_mujoco.training.loop import set_threads
     from cpp_mujoco.viewer.live import checkpoint_viewer
 
+    set_threads(0)   # half the cores for torch and BLAS, as train and eval: the page's renderer needs the rest
     viewer = checkpoint_viewer(args.policy, task=args.task, seed=args.seed, port=args.port)
     print(f"cpp-mujoco viewer: {viewer.url}  (task {viewer.task}, checkpoint {viewer.checkpoint}, seed {args.seed}; "
           f"Ctrl-C to stop)", flush=True)
