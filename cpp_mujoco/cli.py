@@ -22,11 +22,11 @@ def _tasks(args) -> None:
 def _agents(args) -> None:
     from cpp_mujoco.agents import REGISTRY
 
-    print(f"{'agent':14s} {'recipes':22s} summary")
+    print(f"{'agent':14s} {'its recipes':24s} summary")
     for spec in REGISTRY.specs():
-        print(f"{spec.name:14s} {' '.join(spec.recipe_names()) or '-':22s} {spec.summary}")
+        print(f"{spec.name:14s} {' '.join(spec.recipe_names()) or '-':24s} {spec.summary}")
         for v in spec.variants:
-            print(f"  {v.name:12s} {'= --configs ' + ' '.join(v.recipes):22s} {v.title} (Table 4)")
+            print(f"  {v.name:12s} {f'= {spec.name} --configs ' + ' '.join(v.recipes):24s} {v.title} (Table 4)")
 
 
 def _rollout(args) -> None:
