@@ -123,12 +123,15 @@ class Registry:
 
     def label(self, agent: str, recipes: tuple[str, ...] | list[str]) -> str:
         """The name a run is reported under: its agent, or the variant its recipes make
-        (`--agent cpp --configs no_dmis` is reported as cpp_no_dmis)."""
+        (`--agent cpp --configs no_dmis` is reported as cpp_no_dmis; two ablations at once as
+        cpp_no_dmis+cpp_no_umpr, a row of no table)."""
         spec, _ = self.resolve(agent)
         if agent != spec.name:
-            return agent.rpartition(":")[2]
+            agent = agent.rpartition(":")[2]
+            if agent != spec.name:
+                return agent
         made = [v.name for v in spec.variants if all(r in recipes for r in v.recipes)]
-        return made[0] if len(made) == 1 else spec.name
+        return "+".join(made) if made else spec.name
 
     def table_rows(self) -> tuple[list[tuple[str, str]], list[tuple[str, str]]]:
         """(Table 2/3 rows, Table 4 rows) as (name, title): every agent; each agent with variants

@@ -50,3 +50,4 @@ def test_names_families_and_table_rows():
     assert ablations == [("cpp", "Full CPP"), ("cpp_no_pacc", "w/o PACC"), ("cpp_no_dmis", "w/o DMIS"),
                          ("cpp_no_umpr", "w/o UMPR")]
     assert REGISTRY.label("dreamerv3", ["debug", "intrinsic"]) == "dreamerv3"
+    assert REGISTRY.label("cpp", ["debug", "no_dmis", "no_umpr"]) == "cpp_no_dmis+cpp_no_umpr"   # in no table
