@@ -13,7 +13,7 @@ import pytest
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "training"))
-from training_helpers import train_args  # noqa: E402
+from training_helpers import assert_nested_equal, train_args  # noqa: E402
 
 from cpp_mujoco.cli import build_parser, train_config_from_args  # noqa: E402
 from cpp_mujoco.evaluation import evaluate  # noqa: E402
@@ -33,22 +33,6 @@ def run(tmp_path_factory, one_torch_thread):
     return logdir
 
 
-def _assert_same(a, b, where="state"):
-    """Nested dicts / lists of tensors and plain values are equal."""
-    if isinstance(a, dict):
-        assert a.keys() == b.keys(), where
-        for k in a:
-            _assert_same(a[k], b[k], f"{where}.{k}")
-    elif isinstance(a, (list, tuple)):
-        assert len(a) == len(b), where
-        for i, (x, y) in enumerate(zip(a, b)):
-            _assert_same(x, y, f"{where}[{i}]")
-    elif isinstance(a, torch.Tensor):
-        assert torch.equal(a.cpu(), b.cpu()), where
-    else:
-        assert a == b, where
-
-
 def test_a_run_loads_its_latest_checkpoint_with_its_weights(run):
     cfg, built, ck, manifest = load_run_agent(run)
     assert ck == ckpt.latest(run / "checkpoints") and manifest["step"] == STEPS
@@ -58,7 +42,7 @@ def test_a_run_loads_its_latest_checkpoint_with_its_weights(run):
     _, saved, _ = ckpt.load(ck, with_replay=False)
     mine = built.agent.state_dict()
     for part in ("world_model", "behavior"):
-        _assert_same(mine[part], saved["agent"][part], part)
+        assert_nested_equal(mine[part], saved["agent"][part], part)
     earlier = [p for p in ckpt.list_checkpoints(run / "checkpoints") if p != ck][-1]
     assert load_run_agent(earlier)[2] == earlier  # a checkpoint folder names itself
     assert load_run_agent(earlier)[3]["step"] < STEPS

@@ -7,25 +7,12 @@ import json
 import numpy as np
 import pytest
 
-from cpp_mujoco.training import checkpoint as ckpt
 from cognition_configs import cognition
+from training_helpers import assert_nested_equal
+
+from cpp_mujoco.training import checkpoint as ckpt
 
 STEPS, PREFILL, EPISODE = 200, 80, 60
-
-
-def _equal(a, b, path="state") -> None:
-    if isinstance(a, dict):
-        assert isinstance(b, dict) and set(a) == set(b), (path, set(a) ^ set(b))
-        for k in a:
-            _equal(a[k], b[k], f"{path}.{k}")
-    elif isinstance(a, (list, tuple)):
-        assert len(a) == len(b), path
-        for i, (x, y) in enumerate(zip(a, b)):
-            _equal(x, y, f"{path}[{i}]")
-    elif isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
-        assert np.array_equal(np.asarray(a), np.asarray(b)), path
-    else:
-        assert a == b or (a != a and b != b), (path, a, b)
 
 
 @pytest.mark.filterwarnings("ignore:precision='bfloat16' on a CPU without native:UserWarning")
@@ -94,10 +81,10 @@ def _round_trip(state, logdir):
                             cognition("cpp"))
     fresh = obs.state_dict()
     with pytest.raises(AssertionError):
-        _equal(saved["cognition"], fresh["cognition"])   # the trained state differs from a new one
+        assert_nested_equal(saved["cognition"], fresh["cognition"])   # the trained state differs from a new one
     obs.load_state_dict(saved)
-    _equal(saved["cognition"], obs.state_dict()["cognition"])
-    _equal(saved["last"], obs.state_dict()["last"])
+    assert_nested_equal(saved["cognition"], obs.state_dict()["cognition"])
+    assert_nested_equal(saved["last"], obs.state_dict()["last"])
     assert obs.cog.memory[0].episodic.size == cog["episodic"]["size"] > 0
     assert obs.cog.memory[0].episodic.tau == cog["episodic"]["tau"]
     assert [p.phase for p in obs.cog.phase] == [int(e["phase"]["phase"]) if "phase" in e["phase"] else p.phase

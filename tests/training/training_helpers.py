@@ -7,6 +7,10 @@ import os
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -71,3 +75,22 @@ def load_benchmark(name: str):
     sys.modules[spec.name] = module          # dataclasses look their module up there
     spec.loader.exec_module(module)
     return module
+
+
+def assert_nested_equal(a: Any, b: Any, path: str = "state") -> None:
+    """Nested dicts and lists of tensors, arrays and plain values are equal, value for value
+    (NaN equals NaN); raises AssertionError naming the first path that differs."""
+    if isinstance(a, dict):
+        assert isinstance(b, dict) and set(a) == set(b), (path, set(a) ^ set(b) if isinstance(b, dict) else b)
+        for k in a:
+            assert_nested_equal(a[k], b[k], f"{path}.{k}")
+    elif isinstance(a, (list, tuple)):
+        assert len(a) == len(b), path
+        for i, (x, y) in enumerate(zip(a, b)):
+            assert_nested_equal(x, y, f"{path}[{i}]")
+    elif isinstance(a, torch.Tensor) or isinstance(b, torch.Tensor):
+        assert torch.equal(torch.as_tensor(a).cpu(), torch.as_tensor(b).cpu()), path
+    elif isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        assert np.array_equal(np.asarray(a), np.asarray(b)), path
+    else:
+        assert a == b or (a != a and b != b), (path, a, b)
