@@ -262,13 +262,18 @@ def _agent_name(recipes: list[str], overrides: Mapping[str, Any]) -> str:
     return str(overrides.get("run.agent", name))
 
 
+def _recipe_settings(names: Iterable[str], spec: AgentSpec | None) -> dict[str, Any]:
+    """The settings of recipes applied in order (a later one wins)."""
+    settings: dict[str, Any] = {}
+    for name in names:
+        settings.update(load_recipe(name, spec))
+    return settings
+
+
 def agent_recipe_settings(agent: str) -> dict[str, Any]:
     """The settings of the recipes an agent name adds (a variant's: `cpp_no_dmis` -> no_dmis.yaml)."""
     spec, recipes = REGISTRY.resolve(agent)
-    settings: dict[str, Any] = {}
-    for name in recipes:
-        settings.update(load_recipe(name, spec))
-    return settings
+    return _recipe_settings(recipes, spec)
 
 
 # The recipes that set the agent's network sizes and batch; each sets the same agent.* keys.
@@ -311,9 +316,7 @@ def resolve(overrides: Mapping[str, Any] | None = None, recipes: Iterable[str] =
     shared = [r for r in recipes if r in recipe_names()]
     spec, variant_recipes = REGISTRY.resolve(_agent_name(shared, overrides))
     recipes += [r for r in variant_recipes if r not in recipes]
-    settings: dict[str, Any] = {}
-    for name in recipes:
-        settings.update(load_recipe(name, spec))
+    settings = _recipe_settings(recipes, spec)
     settings.update(overrides)
     settings["run.device"] = device
 
