@@ -28,7 +28,6 @@ which the cognition observer needs.
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
 
 import gymnasium as gym
 import torch

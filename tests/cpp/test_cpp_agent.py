@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 import torch
 
-from cpp_mujoco.cpp import CognitionConfig
 from cognition_configs import CPP_NAMES, cognition
 
 from cpp_mujoco.agent import Agent

@@ -7,7 +7,6 @@ import types
 import numpy as np
 import pytest
 
-from cpp_mujoco.cpp import CognitionConfig
 from cpp_mujoco.cpp.conditioning import THETA_KEY
 from cpp_mujoco.cpp.observer import CognitionObserver
 from cpp_mujoco.ls_imagine.jump_labels import JumpLabeler

@@ -68,7 +68,6 @@ def _round_trip(state, logdir):
     """A fresh observer loading the checkpoint's observer state has exactly the same cognitive
     state (episodic memory contents, τ, phases, regulators)."""
     from cpp_mujoco.affordance.predictor import AffordancePredictor
-    from cpp_mujoco.cpp import CognitionConfig
     from cpp_mujoco.cpp.observer import CognitionObserver
     from cpp_mujoco.ls_imagine.observer import AffordanceObserver
 
@@ -98,7 +97,6 @@ def test_evaluation_runs_its_own_cognition_stack():
     import types
 
     from cpp_mujoco.affordance.predictor import AffordancePredictor
-    from cpp_mujoco.cpp import CognitionConfig
     from cpp_mujoco.cpp.observer import CognitionObserver
     from cpp_mujoco.ls_imagine.observer import AffordanceObserver
 
@@ -153,7 +151,6 @@ def test_observer_writes_each_step_with_its_own_action_and_cognitive_reward():
     with step t+1, which led there) and r^c_t = r_t + s_t of step t; UMPR's rescaled reward is its own."""
     import types
 
-    from cpp_mujoco.cpp import CognitionConfig
     from cpp_mujoco.cpp.observer import CognitionObserver
     from cpp_mujoco.ls_imagine.observer import AffordanceObserver
 
