@@ -57,9 +57,9 @@ COUNTERS = ("env_steps", "updates", "episodes", "successes", "iteration")
 def set_threads(threads: int) -> None:
     """torch intra-op threads and numpy's BLAS threads (CPP's memory reads). Auto: half the cores.
     On a 2-core CPU torch's spinning OpenMP threads fight the renderer's (Mesa llvmpipe) threads:
-    2 threads made a debug update ~6x slower than 1 in the full loop, and numpy's two BLAS threads
-    made an evaluation of 8 CPP episodes take 98 s instead of 5.9 s on a busy machine
-    (benchmarks/results/eval_speed.md)."""
+    2 threads made a debug update ~6x slower than 1 in the full loop, and numpy's default BLAS
+    threads cost CPP's evaluation 3-10 % beside a busy core
+    (benchmarks/results/eval_speed_blas_threads.md)."""
     n = threads if threads > 0 else max(1, (os.cpu_count() or 2) // 2)
     torch.set_num_threads(n)
     threadpool_limits(n, user_api="blas")
