@@ -10,9 +10,11 @@ weighed: the committed before/after table of the ablation and long-term-branch f
 For every task and each of `cpp`, `cpp_no_pacc`, `cpp_no_dmis` and `cpp_no_umpr`, the variant is
 built as `cpp-mujoco train --agent VARIANT --task TASK` builds it (the code's own defaults, `cpu`
 sizes), its networks are replaced by the trained CPP run's (`--checkpoint`; they are the same
-networks for all four variants), and seeded oracle episodes drive the training loop's own observer
-sequence (on_step -> policy -> replay add -> on_added, with the labels written back into a stand-in
-replay). The oracle acts; the agent supplies e_t, r̂_t and ô_t. Per variant:
+networks for all four variants), and seeded oracle episodes drive the training loop's own step
+sequence (observers' on_step -> the agent's policy, whose acting step runs the variant's cognition ->
+the observers' on_policy -> replay add -> on_added, with the labels written back into a stand-in
+replay; cpp_mujoco/core/interfaces.py). The oracle acts; the agent supplies e_t, r̂_t and ô_t. Per
+variant:
 
 - PACC phase occupancy within each phase_gt, and the agreement rate;
 - θ_t quantiles (q05/q50/q95);
@@ -22,8 +24,9 @@ replay). The oracle acts; the agent supplies e_t, r̂_t and ô_t. Per variant:
   and the share of each term in the total, as the code weighs them.
 
 The same script runs on an earlier checkout (`PYTHONPATH`) for the "before" numbers: it uses only
-the registry (`build`), `resolve` and the checkpoint loader, which both versions have. `--combine`
-writes ablations.md from the ablations_<label>.json files of a folder.
+the registry (`build`), `resolve` and the checkpoint loader, which both versions have, and its step
+loop also drives the earlier API, whose cognition observer did the acting step's work in on_step
+and on_added. `--combine` writes ablations.md from the ablations_<label>.json files of a folder.
 """
 
 from __future__ import annotations
@@ -47,16 +50,20 @@ TASKS = ("HarvestLog-v0", "HarvestWater-v0", "HarvestSand-v0", "ShearSheep-v0", 
 # World-model terms: ordinary rows, then the long-term branch.
 ORDINARY = ("recon", "kl", "reward", "cont", "intrinsic", "jump")
 LONG = ("long_kl", "zoom_recon", "zoom_heads", "delta", "long_return")
+# The step's U-Net maps (cpp_mujoco.ls_imagine.observer.MAPS_KEY, spelled out: an earlier checkout,
+# whose observers kept their maps, has no such name).
+MAPS_KEY = "affordance_maps"
 
 
 class StandInReplay:
-    """The rows the loop would store (step records plus observer fields) and the label writes."""
+    """The rows the loop would store (step records plus observer and agent fields) and the label writes."""
 
     def __init__(self):
         self.rows: list[dict[str, np.ndarray]] = []
 
     def add(self, step: dict[str, np.ndarray]) -> int:
-        self.rows.append({k: np.asarray(v)[0].copy() for k, v in step.items()})
+        # The step's U-Net maps are no replay field (the loop's replay keeps them as "affordance").
+        self.rows.append({k: np.asarray(v)[0].copy() for k, v in step.items() if k != MAPS_KEY})
         return len(self.rows) - 1
 
     def set(self, key: str, flat: int, value) -> None:
@@ -113,21 +120,29 @@ def oracle_steps(task: str, episodes: int, max_steps: int, seed0: int):
 
 
 def rollout(task: str, agent, observer, label_observer, episodes: int, max_steps: int, seed0: int) -> dict:
-    """Seeded oracle episodes through `observer` (and LS-Imagine's `label_observer` on the same
-    frames); returns the per-step records and the stored stream."""
+    """Seeded oracle episodes through the agent's acting step (its cognition, `agent.conditioner`,
+    of one env, its memory carried across the episodes) and `observer` (and LS-Imagine's
+    `label_observer` on the same frames), in the training loop's order; returns the per-step
+    records and the stored stream."""
     keys = None
     replay, ls_replay = StandInReplay(), StandInReplay()
     rec = {k: [] for k in ("phase_gt", "phase", "theta")}
     state = None
     for step, info in oracle_steps(task, episodes, max_steps, seed0):
-        if keys is None:
+        if keys is None:   # the loop's policy_obs: observation and policy keys, is_first, the agent's inputs
             keys = [k for k in step if k not in ("action", "reward", "is_terminal")] + list(observer.policy_keys)
+            # An earlier checkout's agent (the "before" numbers) reads no inputs of its own.
+            keys += [k for k in getattr(agent, "inputs", ()) if k not in keys]
         if step["is_first"][0]:
-            state = None
+            state = None   # the policy starts it, with the agent's own cognition
         ls_step = dict(step)
         step.update(observer.on_step(step, info))
         ls_step.update(label_observer.on_step(ls_step, info))
         _, state, agent_info = agent.policy({k: step[k] for k in keys}, state, mode="sample")
+        step.update(agent_info.get("record", {}))
+        # `or {}`: the earlier API's on_policy was the evaluators' and returned nothing.
+        step.update(observer.on_policy(step, agent_info) or {})
+        ls_step.update(label_observer.on_policy(ls_step, None) or {})
         observer.on_added(np.array([replay.add(step)]), step, agent_info, replay)
         label_observer.on_added(np.array([ls_replay.add(ls_step)]), ls_step, None, ls_replay)
         rec["phase_gt"].append(PHASES.index(info["phase_gt"]))
