@@ -8,8 +8,9 @@
 Without ``--checkpoint``: for HarvestLog-v0 and ShearSheep-v0, seeded episodes of the scripted oracle
 policy drive an *untrained* CPP agent (preset `debug` by default; it only supplies the embedding e_t
 and the prior's r̂_t and ô_t, so ε_o and r̂ are those of random weights) and one `CognitionBatch`
-(`CognitionConfig()`, num_envs=1, memory carried across episodes as in training),
-stepped as `CognitionObserver` does: policy(o_t) -> observe(e_t, r_t, s_t, r̂_t, ε_o, M_t) -> commit(a_t).
+(`CognitionConfig()`, num_envs=1, memory carried across episodes as in training), stepped by hand
+beside the agent's networks (run without the agent's own cognition) in its acting step's order:
+policy(o_t) -> observe(e_t, r_t, s_t, r̂_t, ε_o, M_t) -> commit(a_t).
 Two conditions for M_t (and the agent's affordance channel): the simulator's oracle label and the
 shipped U-Net. The env's actions come from the oracle, not from the agent.
 Per step: PACC phase vs info["phase_gt"], Progress, memory size, τ, U_t, θ_t, jump flag.
@@ -18,8 +19,9 @@ Prints the report; ``--out DIR`` writes DIR/{report.md, report.json, *.png} (the
 benchmarks/results/cpp_diagnostics).
 
 With ``--checkpoint RUN_DIR`` (a trained CPP run): the run's agent supplies e_t, r̂_t and ô_t, and the
-training loop's own `CognitionObserver` (U-Net maps, cognition stack, CPP's jump decision, jump labels
-written back into a stand-in replay) runs on oracle episodes of HarvestLog-v0, ShearSheep-v0 and
+training loop's own step (the CPP agent's acting step with a fresh cognition stack of one env and CPP's
+jump decision, then `CognitionObserver`: U-Net maps, jump labels written back into a stand-in replay)
+runs on oracle episodes of HarvestLog-v0, ShearSheep-v0 and
 HarvestSand-v0 under two rule sets on the same frames: ``before`` (UMPR on the raw score with the
 U / U_bar ratio at λ_U 0.05, jump labels without LS-Imagine's zoomed-score gate; the rules before
 docs/decisions.md "UMPR scaled to our signals" and "Jump labels: gate, expiry, zoomed heads") and
@@ -49,10 +51,12 @@ import torch
 import cpp_mujoco  # noqa: F401  (registers the tasks)
 from cpp_mujoco.affordance.predictor import AffordancePredictor
 from cpp_mujoco.affordance.score import affordance_score
+from cpp_mujoco.agent import PolicyState
 from cpp_mujoco.agents import REGISTRY
 from cpp_mujoco.cpp import CognitionBatch, CognitionConfig, cognitive_reward
+from cpp_mujoco.cpp.acting import Cognition
 from cpp_mujoco.cpp.conditioning import cpp_agent
-from cpp_mujoco.cpp.memory import observation_rmse
+from cpp_mujoco.cpp.memory import context_dim, observation_rmse
 from cpp_mujoco.envs.labels import LABEL_STYLES, LabelStyle
 from cpp_mujoco.envs.oracles import POLICIES
 from cpp_mujoco.ls_imagine.long_term import affordance_channel
@@ -85,8 +89,10 @@ def rollout(task: str, cond: str, episodes: int, max_steps: int, seed0: int, age
         obs, info = env.reset(seed=seed)
         pi = POLICIES["oracle"](env, seed=seed)
         cog.reset([0])
-        state, phase1h, ctx = None, cog.phase[0].one_hot()[None].astype(np.float32), None
-        ctx = np.zeros((1, agent.context_dim), np.float32)
+        # The networks alone (no conditioner): φ and c come from this rollout's own `cog`, which is
+        # timed apart from the policy.
+        state, phase1h = PolicyState(None, None), cog.phase[0].one_hot()[None].astype(np.float32)
+        ctx = np.zeros((1, context_dim(A)), np.float32)
         reward, first = 0.0, True
         for t in range(max_steps + 1):
             rgb = obs["rgb"]
@@ -279,8 +285,8 @@ def report_md(rep: dict) -> str:
     L = [f"# CPP cognition diagnostics (issue 6, must-show 3 and 4)", "", "```", rep["command"], "```", "",
          f"Oracle policy rollouts, {a['episodes']} seeded episodes per task (seeds {a['seed']}..{a['seed'] + a['episodes'] - 1}), "
          f"at most {a['max_steps']} steps. One `CognitionBatch(CognitionConfig(), num_envs=1)` per "
-         "task and condition, memory carried across that condition's episodes, stepped as `CognitionObserver` "
-         "does (policy -> observe(e_t, r_t, s_t, r̂_t, ε_o, M_t) -> commit(a_t)). **The CPP agent is untrained** "
+         "task and condition, memory carried across that condition's episodes, stepped by hand beside the agent's "
+         "networks in its acting step's order (policy -> observe(e_t, r_t, s_t, r̂_t, ε_o, M_t) -> commit(a_t)). **The CPP agent is untrained** "
          f"({rep['agent']}): it only supplies e_t, r̂_t (prior reward) and ô_t (prior recon, for ε_o); the env "
          "is driven by the oracle. Conditions: `oracle_map` = M_t from `env.unwrapped.affordance_label()`, "
          "`unet_map` = the shipped U-Net. The terminal frame of each episode is not observed (simplification).",
@@ -349,9 +355,11 @@ class LabelReplay:
 
 
 def observer_rollout(run_cfg, agent, task: str, rules: dict, episodes: int, max_steps: int, seed0: int) -> dict:
-    """Oracle episodes of `task` through the training loop's `CognitionObserver`, built from the run's
-    config with `rules` (dotted section overrides) applied, with the run's trained `agent` acting
-    (its actions are discarded: the oracle drives). Returns per-step records and the jump labels."""
+    """Oracle episodes of `task` through the training loop's step: the trained `agent`'s acting
+    step with a fresh cognition stack of one env (memory carried across the episodes) and the
+    `CognitionObserver` over it, both built from the run's config with `rules` (dotted section
+    overrides) applied; the run's own cognition is left alone, and the agent's actions are
+    discarded (the oracle drives). Returns per-step records and the jump labels."""
     from cpp_mujoco.cpp.observer import CognitionObserver
     from cpp_mujoco.agents.observers import affordance_observer
     from cpp_mujoco.training.config import with_overrides
@@ -359,9 +367,10 @@ def observer_rollout(run_cfg, agent, task: str, rules: dict, episodes: int, max_
     cfg = with_overrides(run_cfg, {"env.task": f"cpp_mujoco/{task}", "env.spawn_distance": None,
                                    "env.max_episode_steps": None, **rules})
     env = gym.make(f"cpp_mujoco/{task}")
-    observer = CognitionObserver(affordance_observer(cfg, env.observation_space, labels=True), 1, agent.wm.encoder.out_dim,
-                                 int(env.action_space.n), cfg.cpp)
+    cognition = Cognition(cfg.cpp, 1, agent.wm.encoder.out_dim, int(env.action_space.n))
+    observer = CognitionObserver(affordance_observer(cfg, env.observation_space, labels=True), cognition)
     keys = list(env.observation_space.spaces) + list(observer.policy_keys) + ["is_first"]
+    keys += [k for k in agent.inputs if k not in keys]
     env.close()
     replay = LabelReplay()
     rec = {k: [] for k in ("episode", "phase_gt", "phase", "theta_base", "theta", "uncertainty", "trend",
@@ -369,11 +378,13 @@ def observer_rollout(run_cfg, agent, task: str, rules: dict, episodes: int, max_
     flat, ep, state = 0, -1, None
     for step, info in oracle_steps(task, episodes, max_steps, seed0):
         if step["is_first"][0]:
-            ep, state = ep + 1, None
+            ep, state = ep + 1, agent.start(1, cognition)
         step.update(observer.on_step(step, info))
         _, state, agent_info = agent.policy({k: step[k] for k in keys}, state, mode="sample")
+        step.update(agent_info["record"])
+        step.update(observer.on_policy(step, agent_info))
         observer.on_added(np.array([flat]), step, agent_info, replay)
-        reg, pc = observer.cog.regulator[0], observer.cog.phase[0]
+        reg, pc = cognition.cog.regulator[0], cognition.cog.phase[0]   # after observing step t
         rec["episode"].append(ep)
         rec["phase_gt"].append(PHASES.index(info["phase_gt"]))
         rec["phase"].append(pc.phase)
@@ -466,8 +477,8 @@ def regulation_md(rep: dict) -> str:
     f2 = lambda d: "-" if d is None else f"{d['mean']:.3f} ± {d['std']:.3f} ({d['q05']:.2f}/{d['q50']:.2f}/{d['q95']:.2f})"  # noqa: E731
     L = ["# UMPR and jump labels on a trained CPP agent", "", "```", rep["command"], "```", "",
          f"Agent: {rep['agent']}. Oracle episodes ({a['episodes']} per task, seeds {a['seed']}.., at most "
-         f"{a['max_steps']} steps) drive the training loop's own `CognitionObserver` (shipped U-Net maps, "
-         "cognition stack, CPP's Eq. 12 decision with θ_{t-1}, jump labels); the agent supplies e_t, r̂_t and ô_t. "
+         f"{a['max_steps']} steps) drive the training loop's own step (the agent's acting step with a fresh "
+         "cognition stack, then `CognitionObserver`: shipped U-Net maps, CPP's Eq. 12 decision with θ_{t-1}, jump labels); the agent supplies e_t, r̂_t and ô_t. "
          "Both rule sets see the same frames and the same agent:", "",
          "- **before**: " + ", ".join(f"`{k}={v}`" for k, v in RULES["before"].items()) +
          " (θ on the raw score with the U/Ū ratio; a CPP decision is a jump label with no zoomed-score gate). "

@@ -12,11 +12,12 @@ size, the speed-up over one env, and whether the episodes came out the same as w
 docs/design.md "Training and evaluation").
 
 It also splits each run's time per env step into its pieces (`PIECES`, timed by wrapping those
-functions for the run): the env (step, reset, render), the policy (of which the prior's decode
-o_hat_t that CPP's epsilon_o needs), the U-Net maps, CPP's cognition (commit and reset; observe, of
-which the cosines with the episodic memory, one pass over its f(o) rows for the episodes of a step)
-and building each episode's evaluators (CPP: forking the run's episodic memory); the rest is the
-loop itself. An untrained run's episodic memory is empty; `--memory-fill 1` fills it to its
+functions for the run): the env (step, reset, render), the policy (its networks, of which the
+prior's decode o_hat_t that CPP's epsilon_o needs), the U-Net maps, CPP's cognition, which runs in
+the policy's acting step and is counted apart from it (commit and reset; observe, of which the
+cosines with the episodic memory, one pass over its f(o) rows for the episodes of a step) and
+building each episode's evaluators and cognition (CPP: forking the run's episodic memory); the rest
+is the loop itself. An untrained run's episodic memory is empty; `--memory-fill 1` fills it to its
 capacity first (unit random features), the state of a trained run's memory, whose cosines are then
 part of every step. `--baseline` shows another report's env steps/s beside these (the same command
 on the code before a change, in the same sitting: the figures move with the machine's load).
@@ -58,18 +59,22 @@ def make_run(agent: str, task: str, preset: str, limit: int, logdir: Path) -> No
     subprocess.run(cmd, check=True, capture_output=True)
 
 
-# The timed pieces: name -> (module, "Class.method" or "function"). A sub-piece ("of which")
-# names its parent after a "/"; the top-level pieces do not nest, so the rest is the loop's own.
+# The timed pieces: name -> the functions timed as it, "module:Class.method" or "module:function".
+# A sub-piece ("of which") names its parent after a "/" and is counted in it too. The top-level
+# pieces are counted apart: time one spends in another (the cognition inside the policy's acting
+# step) is that other's only, so they do not overlap and the rest is the loop's own.
 PIECES = {
-    "env": ("cpp_mujoco.envs.forage_env", "ForageEnv.step"),
-    "env reset": ("cpp_mujoco.envs.forage_env", "ForageEnv.reset"),
-    "policy": ("cpp_mujoco.agent.agent", "Agent.policy"),
-    "policy/prior decode": ("cpp_mujoco.agent.agent", "Agent._decode_feat"),
-    "U-Net maps": ("cpp_mujoco.ls_imagine.observer", "AffordanceEval.maps"),
-    "cognition commit": ("cpp_mujoco.cpp.observer", "_begin_step"),
-    "cognition observe": ("cpp_mujoco.cpp.observer", "_observe"),
-    "cognition observe/memory gemv": ("cpp_mujoco.cpp.memory", "EpisodicMemory.cosines_all"),
-    "evaluators built": ("cpp_mujoco.training.episodes", "PerEpisode._fresh"),
+    "env": ("cpp_mujoco.envs.forage_env:ForageEnv.step",),
+    "env reset": ("cpp_mujoco.envs.forage_env:ForageEnv.reset",),
+    "policy": ("cpp_mujoco.agent.agent:Agent.policy",),
+    "policy/prior decode": ("cpp_mujoco.agent.agent:Agent._decode_feat",),
+    "U-Net maps": ("cpp_mujoco.ls_imagine.observer:AffordanceEval.maps",),
+    "cognition commit": ("cpp_mujoco.cpp.stack:CognitionBatch.commit", "cpp_mujoco.cpp.stack:CognitionBatch.reset"),
+    "cognition observe": ("cpp_mujoco.cpp.acting:Cognition.end",),
+    "cognition observe/memory gemv": ("cpp_mujoco.cpp.memory:EpisodicMemory.cosines_all",),
+    # The per-episode evaluators and forks of the run's cognition, at the start and at every restart.
+    "evaluators built": tuple(f"cpp_mujoco.training.episodes:{cls}.{fn}" for cls in ("PerEpisode", "PerEpisodeConditioner")
+                              for fn in ("__init__", "restart")),
 }
 
 
@@ -77,23 +82,34 @@ PIECES = {
 def timed_pieces():
     """Seconds spent in each of PIECES while the block runs (a dict filled as it goes)."""
     seconds: dict[str, float] = defaultdict(float)
+    running: list[str] = []   # the top-level pieces now running, innermost last
     restore = []
-    for name, (module, attr) in PIECES.items():
-        owner = importlib.import_module(module)
-        *cls, fn = attr.split(".")
-        if cls:
-            owner = getattr(owner, cls[0])
-        original = owner.__dict__[fn]
+    for name, targets in PIECES.items():
+        for target in targets:
+            module, attr = target.split(":")
+            owner = importlib.import_module(module)
+            *cls, fn = attr.split(".")
+            if cls:
+                owner = getattr(owner, cls[0])
+            original = owner.__dict__[fn]
 
-        def timed(*args, _f=original, _name=name, **kwargs):
-            start = time.perf_counter()
-            try:
-                return _f(*args, **kwargs)
-            finally:
-                seconds[_name] += time.perf_counter() - start
+            def timed(*args, _f=original, _name=name, **kwargs):
+                top = "/" not in _name
+                if top:
+                    running.append(_name)
+                start = time.perf_counter()
+                try:
+                    return _f(*args, **kwargs)
+                finally:
+                    spent = time.perf_counter() - start
+                    seconds[_name] += spent
+                    if top:
+                        running.pop()
+                        if running:   # not the enclosing piece's own time
+                            seconds[running[-1]] -= spent
 
-        setattr(owner, fn, timed)
-        restore.append((owner, fn, original))
+            setattr(owner, fn, timed)
+            restore.append((owner, fn, original))
     try:
         yield seconds
     finally:
@@ -101,12 +117,13 @@ def timed_pieces():
             setattr(owner, fn, original)
 
 
-def fill_memory(observers, fraction: float) -> int:
-    """Fill the run's episodic memory (CPP's observer) to `fraction` of its capacity with unit
-    random features above any surprise threshold; returns its size (0 for agents without one)."""
+def fill_memory(agent, fraction: float) -> int:
+    """Fill the run's episodic memory (the CPP agent's cognition, `agent.conditioner.cog`) to
+    `fraction` of its capacity with unit random features above any surprise threshold; returns its
+    size (0 for agents without one)."""
     import numpy as np
 
-    cog = next((o.cog for o in observers if hasattr(o, "cog")), None)
+    cog = getattr(agent.conditioner, "cog", None)
     if cog is None:
         return 0
     rng = np.random.default_rng(0)
@@ -128,7 +145,7 @@ def time_eval(logdir: Path, episodes: int, parallel: int, memory_fill: float = 0
 
     torch.set_num_threads(1)
     cfg, built, _, _ = load_run_agent(logdir)
-    memory = fill_memory(built.observers, memory_fill)
+    memory = fill_memory(built.agent, memory_fill)
     envs = [make_task_env(cfg) for _ in range(parallel)]   # built before the clock starts, as training keeps them
     torch.manual_seed(0)
     with timed_pieces() as pieces:

@@ -15,10 +15,11 @@ zoom gain s' - s against the is_zoomed threshold 2 std(s) (the labeler's lifetim
 score at that step), the fraction of zooms that pass it, the fraction whose peak is near the centre,
 and the jumps of the first episode (while std(s) is still small) vs the later ones.
 
-``--cpp`` adds CPP's rows: the same oracle episodes through the training loop's
-`CognitionObserver` (shipped U-Net, cognition stack, Eq. 12's decision j_t = [max M_t > θ_{t-1}]
-with a centred peak, then the zoomed-score gate), with an untrained `debug`-preset CPP agent
-supplying e_t, r̂_t and ô_t, once per gate spread: ``score`` (LS-Imagine's 2 std(s)) and ``step``
+``--cpp`` adds CPP's rows: the same oracle episodes through the training loop's step
+(`cpp_diagnostics.observer_rollout`: the `CognitionObserver`'s shipped U-Net maps, an untrained
+`debug`-preset CPP agent whose acting step runs a fresh cognition stack with Eq. 12's decision
+j_t = [max M_t > θ_{t-1}] with a centred peak and supplies e_t, r̂_t and ô_t, then the observer's
+zoomed-score gate), once per gate spread: ``score`` (LS-Imagine's 2 std(s)) and ``step``
 (CPP's default, 2 std of the one-step score change; docs/decisions.md "CPP's jump labels on every
 task").
 

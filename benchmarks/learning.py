@@ -152,7 +152,12 @@ def report_done(result: dict, done: int, total: int, on_done: Callable[[dict], N
 
 
 class RandomAgent:
-    """The uniform random policy with the agents' `policy` interface (for run_episodes)."""
+    """The uniform random policy with the agents' `policy` interface (for run_episodes): no
+    conditioner, no step inputs beyond the observation, nothing recorded."""
+
+    conditioner = None
+    inputs: tuple[str, ...] = ()
+    fields: dict = {}
 
     def __init__(self, num_actions: int, seed: int):
         self.n, self.rng = num_actions, np.random.default_rng(seed)
