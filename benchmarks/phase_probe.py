@@ -8,8 +8,8 @@
 CPP's actor and world model take the PACC phase as input (the one-hot eta(phi) of Eqs. 2 and 14),
 so the same weights can act differently in training and in evaluation when the phases there
 differ: evaluation starts its cognition stack from a copy of the run's memories on held-out seeds.
-This plays episodes of one checkpoint (its cognition stack, as `cpp-mujoco eval` does) under each
-condition:
+This plays episodes of one checkpoint (its cognition stack, as `cpp-mujoco eval` does; `PhaseProbe`
+wraps it in the agent's acting step) under each condition:
 
 - ``own``: the phase PACC computes (the evaluation protocol);
 - ``explore`` / ``approach`` / ``complete``: that phase forced into the policy's and world model's
@@ -36,7 +36,6 @@ from typing import Any
 import numpy as np
 import torch
 
-from cpp_mujoco.core.interfaces import Observer
 from cpp_mujoco.cpp.phase import PHASES, phase_index
 from cpp_mujoco.training.envs import eval_seeds, make_task_env, max_steps, train_seed
 from cpp_mujoco.training.episodes import run_episodes, summarize
@@ -49,42 +48,49 @@ from report import command_line, write_report  # noqa: E402
 TRAINING_WINDOW = 2_000   # env steps before the checkpoint whose logged phase split is reported
 
 
-class PhaseProbe(Observer):
-    """Wraps the run's observers for evaluation: tallies the phase the policy receives on the
-    active slots and, when `force` is a phase index, overwrites the phase one-hot in the
-    conditioning (wm_cond, and the first entries of ac_cond) before the policy sees it."""
+class PhaseProbe:
+    """A CPP agent's cognition (its conditioner, cpp_mujoco/agent/conditioner.py) with the phase
+    the networks get tallied and, when `force` is a phase index, overwritten: `begin`'s phase
+    one-hot in wm_cond (Eq. 11) and in the first entries of ac_cond (Eq. 14), before the networks
+    see it; the memory context c_t and all the cognition computes stay its own. Everything else is
+    the inner cognition's. Its forks (evaluation's per-episode cognition) wrap the inner one's
+    forks and add to the same tally, which counts the steps of active slots: it reads
+    step["active"] (an input of its own; in `run_episodes`, False for a slot whose seeds ran out),
+    and counts every step of a batch without it."""
 
-    def __init__(self, inner: list[Observer], force: int | None):
+    def __init__(self, inner, force: int | None, counts: np.ndarray | None = None):
         self.inner, self.force = inner, force
-        self.counts = np.zeros(len(PHASES), np.int64)
+        self.counts = counts if counts is not None else np.zeros(len(PHASES), np.int64)
+        self.num_envs, self.fields = inner.num_envs, inner.fields
+        self.inputs = tuple(inner.inputs) + ("active",)
 
-    def evaluator(self, num_envs: int) -> "PhaseProbe":
-        probe = PhaseProbe([o.evaluator(num_envs) for o in self.inner], self.force)
-        probe.counts = self.counts   # the caller reads the tally from this probe
-        probe.policy_keys = tuple(k for e in probe.inner for k in e.policy_keys)
-        probe.needs_prediction = any(e.needs_prediction for e in probe.inner)
-        return probe
-
-    def on_step(self, step: dict[str, np.ndarray], info: dict[str, Any]) -> dict[str, np.ndarray]:
-        out: dict[str, np.ndarray] = {}
-        for e in self.inner:
-            produced = e.on_step(step, info)
-            step.update(produced)
-            out.update(produced)
-        wm = np.asarray(out["wm_cond"]).copy()
+    def begin(self, step: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        record = dict(self.inner.begin(step))
+        wm = np.asarray(record["wm_cond"]).copy()
         if self.force is not None:
             onehot = np.eye(len(PHASES), dtype=wm.dtype)[self.force]
             wm[:] = onehot
-            ac = np.asarray(out["ac_cond"]).copy()
+            ac = np.asarray(record["ac_cond"]).copy()
             ac[:, :len(PHASES)] = onehot
-            out.update(wm_cond=wm, ac_cond=ac)
-        active = np.asarray(step["active"], bool)
+            record.update(wm_cond=wm, ac_cond=ac)
+        active = np.asarray(step["active"], bool) if "active" in step else np.ones(len(wm), bool)
         self.counts += np.bincount(wm[active].argmax(1), minlength=len(PHASES))
-        return out
+        return record
 
-    def on_policy(self, step: dict[str, np.ndarray], agent_info: dict[str, Any]) -> None:
-        for e in self.inner:
-            e.on_policy(step, agent_info)
+    def prefetch(self, step: dict[str, np.ndarray], info: dict[str, Any]) -> None:
+        self.inner.prefetch(step, info)
+
+    def end(self, step: dict[str, np.ndarray], info: dict[str, Any]) -> dict[str, np.ndarray]:
+        return self.inner.end(step, info)
+
+    def fork(self, num_envs: int) -> "PhaseProbe":
+        return PhaseProbe(self.inner.fork(num_envs), self.force, self.counts)   # the caller reads this tally
+
+    def state_dict(self) -> dict[str, Any]:
+        return self.inner.state_dict()
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.inner.load_state_dict(state)
 
 
 def training_phases(run: Path, step: int) -> dict[str, float] | None:
@@ -133,15 +139,18 @@ def main(argv: list[str] | None = None) -> None:
     torch.set_num_threads(1)
     t0 = time.time()
     cfg, built, ck, manifest = load_run_agent(args.checkpoint)
-    if not any("wm_cond" in o.policy_keys for o in built.observers):
+    agent, cognition = built.agent, built.agent.conditioner   # the run's cognition, which each probe wraps
+    if cognition is None:
         raise SystemExit(f"{args.checkpoint}: agent {cfg.run.agent} has no PACC phase to probe")
     seed_lists = {"eval": eval_seeds(args.episodes),
                   "train": [train_seed(cfg.run.seed, 0, k) for k in range(args.episodes)]}
     conditions = []
     for seeds, mode, phase in itertools.product(args.seeds, args.modes, args.phases):
-        probe = PhaseProbe(built.observers, None if phase == "own" else phase_index(phase))
+        probe = PhaseProbe(cognition, None if phase == "own" else phase_index(phase))
+        agent.conditioner, agent.inputs = probe, probe.inputs   # evaluation forks it and hands it "active"
         torch.manual_seed(0)
-        results = run_episodes(built.agent, lambda: make_task_env(cfg), seed_lists[seeds], args.parallel, mode, [probe])
+        results = run_episodes(agent, lambda: make_task_env(cfg), seed_lists[seeds], args.parallel, mode,
+                               built.observers)
         total = int(probe.counts.sum())
         row = {"seeds": seeds, "actions": mode, "phase": phase, **summarize(results), "policy_steps": total,
                "phase_split": {p: int(n) / max(total, 1) for p, n in zip(PHASES, probe.counts)},
