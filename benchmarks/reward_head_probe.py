@@ -41,7 +41,7 @@ from cpp_mujoco.envs.forager import ACTIONS
 from cpp_mujoco.envs.oracles import OraclePolicy
 from cpp_mujoco.envs.scene import REACH
 from cpp_mujoco.training.envs import make_task_env
-from cpp_mujoco.training.episodes import evaluation_step
+from cpp_mujoco.training.episodes import evaluation_state, evaluation_step
 from cpp_mujoco.training.run_dir import load_run_agent
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -72,7 +72,7 @@ def episode(cfg, built, predictor, seed: int, driver: str, max_steps: int) -> di
     oracle = OraclePolicy(env, seed=seed) if driver == "oracle" else None
     gate = IntrinsicReward(1, scale=cfg.ls_imagine.intrinsic_scale, kind=cfg.ls_imagine.intrinsic_reward,
                            gamma=float(cfg.agent.behavior.gamma))
-    state, first, last_action = None, True, 0
+    state, first, last_action = evaluation_state(agent, 1), True, 0   # CPP: a fork of the run's cognition
     pred, real, score, moved = [], [], [], []
     cut = {k: [] for k in ("on_target", "p_attack", "reward_attack", "reward_noop", "cont_attack")}
     start = env.unwrapped.scene.forager.position(env.unwrapped.scene.data)[:2].copy()
@@ -88,7 +88,8 @@ def episode(cfg, built, predictor, seed: int, driver: str, max_steps: int) -> di
             action, state, agent_info = evaluation_step(agent, evaluators, step, list(obs), state)
             wm = agent.wm
             feat = state.latent.feat()
-            cond = torch.as_tensor(step["wm_cond"], dtype=torch.float32) if "wm_cond" in step else None
+            record = agent_info.get("record", {})   # CPP's acting step: the φ one-hot it conditioned on
+            cond = torch.as_tensor(record["wm_cond"], dtype=torch.float32) if "wm_cond" in record else None
             p = float(wm.head_dist("intrinsic", wm.head_input("intrinsic", feat, cond)).mean[0])
             scene = env.unwrapped.scene
             eye = np.asarray(scene.forager.eye_xyz(scene.data))
@@ -99,7 +100,7 @@ def episode(cfg, built, predictor, seed: int, driver: str, max_steps: int) -> di
             cut["reward_noop"].append(one_step_ahead(wm, state.latent, cond, NOOP)[0])
         if driver != "actor":
             action = np.array([int(rng.integers(env.action_space.n)) if oracle is None else oracle(obs, info)])
-            state = type(state)(state.latent, wm.pad_action(torch.eye(env.action_space.n)[action]))
+            state = state._replace(action=wm.pad_action(torch.eye(env.action_space.n)[action]))
         pred.append(p), real.append(r), score.append(s)
         first, last_action = False, int(action[0])
         obs, _, terminated, truncated, info = env.step(last_action)
