@@ -2,6 +2,7 @@
 
 import json
 
+import numpy as np
 import pytest
 from training_helpers import cli, load_benchmark, train_args
 
@@ -41,3 +42,23 @@ def test_probe_refuses_an_agent_without_a_phase(tiny_run, tmp_path):
     probe = load_benchmark("phase_probe")
     with pytest.raises(SystemExit, match="no PACC phase"):
         probe.main(["--checkpoint", str(tiny_run[0]), "--episodes", "1", "--out", str(tmp_path / "p")])
+
+
+def test_probe_overrides_only_the_phase_and_its_forks_share_the_tally():
+    from cpp_mujoco.cpp.acting import Cognition
+    from cpp_mujoco.ls_imagine.observer import MAPS_KEY
+
+    probe_module = load_benchmark("phase_probe")
+    run = Cognition(None, 1, feature_dim=8, action_dim=4)
+    probe = probe_module.PhaseProbe(run, force=2)   # complete
+    assert probe.inputs == run.inputs + ("active",) and probe.fields == run.fields
+    step = {"is_first": np.ones(2, bool), "action": np.zeros(2, np.int64), "active": np.array([True, False]),
+            MAPS_KEY: np.zeros((2, 16, 16), np.float32)}
+    forced = probe.fork(2).begin(step)
+    own = run.fork(2).begin(step)
+    np.testing.assert_array_equal(forced["wm_cond"], [[0, 0, 1], [0, 0, 1]])
+    np.testing.assert_array_equal(forced["ac_cond"][:, :3], forced["wm_cond"])
+    np.testing.assert_array_equal(forced["ac_cond"][:, 3:], own["ac_cond"][:, 3:])   # c_t as computed
+    assert own["wm_cond"].argmax(1).tolist() == [0, 0]   # an episode starts in explore
+    # The fork counted its active row only, in the tally of the probe it came from.
+    assert probe.counts.tolist() == [0, 0, 1]
