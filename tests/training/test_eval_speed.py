@@ -20,4 +20,8 @@ def test_batched_episodes_equal_one_at_a_time(tmp_path, monkeypatch):
     assert one["lengths"] == three["lengths"] == [12, 12, 12] and one["env_steps"] == 36
     assert max(abs(a - b) for a, b in zip(one["returns"], three["returns"])) < 1e-3
     assert one["actions"] == three["actions"]
+    for r in (one, three):   # CPP's cognition is found where it runs and counted apart from the policy call around it
+        ms = r["ms_per_step"]
+        assert min(ms["cognition commit"], ms["cognition observe"], ms["evaluators built"]) > 0
+        assert ms["rest"] >= 0
     assert "| cpp | 0 | 3 | 36 |" in out.with_suffix(".md").read_text()
