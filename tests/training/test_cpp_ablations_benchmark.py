@@ -18,6 +18,9 @@ def test_rollout_and_loss_shares_of_a_variant(variant):
     n = len(r["rec"]["phase"])
     assert n == len(r["stream"]["reward"]) and 2 <= n <= 82 and r["stream"]["is_first"].sum() == 2
     assert {"zoom_mask", "long_mask", "zoom_intrinsic", "theta", "wm_cond"} <= set(r["stream"])
+    # The agent's own cognition recorded the steps (and observed the last one); the stand-in replay
+    # keeps replay fields only, not the step's U-Net maps.
+    assert built.agent.conditioner.observed and "affordance_maps" not in r["stream"]
     shares = bench.loss_shares(built.agent, r["stream"], length=16, batch=4, seed=0)
     # The parts are the loss as the code weighs it: they add up to the total (asserted inside) and
     # every term of both row kinds is named.
