@@ -4,7 +4,9 @@ Observations (`policy`): a dict of arrays with a leading batch axis B (one row p
   image keys  uint8 (B, H, W, C), channels last (rank-3 Box in obs_space, e.g. "rgb")
   vector keys float32 (B, D) (rank-1 Box in obs_space)
   "is_first"  bool (B,): True on the first step of an episode (resets the recurrent state)
-  optional "wm_cond" float (B, rssm.cond_dim), "ac_cond" float (B, behavior.cond_dim)
+  optional "wm_cond" float (B, rssm.cond_dim), "ac_cond" float (B, behavior.cond_dim), unless the
+  agent computes them itself: an agent with a conditioner (`Parts.conditioner`, CPP's cognition)
+  reads the keys in `Agent.inputs` too and returns what the step records in info["record"]
 
 Training batches (`train`): numpy arrays or tensors of shape (B, T, ...):
   every obs key as above, with the extra time axis T
@@ -34,6 +36,7 @@ import torch
 from cpp_mujoco.core.actions import ActionSpec
 
 from .behavior import ActorCritic, Trajectory
+from .conditioner import Conditioner
 from .config import (
     PRECISIONS,
     RUNTIME_FIELDS,
@@ -52,10 +55,13 @@ Tensor = torch.Tensor
 
 
 class PolicyState(NamedTuple):
-    """Recurrent state carried between `policy` calls: posterior latent and last action (one-hot)."""
+    """State carried between `policy` calls: posterior latent and last action (one-hot), None
+    before the first network step, and the conditioner the steps run through (None for an agent
+    without one; the run's, or a fork of it for evaluation)."""
 
-    latent: Latent
-    action: Tensor
+    latent: Latent | None
+    action: Tensor | None
+    conditioner: Conditioner | None = None
 
 
 def resolve_device(name: str) -> torch.device:
@@ -133,18 +139,20 @@ class Imagination:
 
 
 NetworkBuilder = Callable[[gym.spaces.Dict, gym.Space, AgentConfig], "tuple[WorldModel, ActorCritic]"]
+# feature dim (the encoder's embedding size) -> the run's conditioner
+ConditionerFactory = Callable[[int], Conditioner]
 
 
 @dataclasses.dataclass(frozen=True)
 class Parts:
     """What an agent is made of besides its core config: how its networks are built, how it
-    imagines, whether its policy predicts the prior's observation and reward by default, and the
-    identity its checkpoints carry. DreamerV3 is the default; LS-Imagine and CPP are built from
+    imagines, the conditioner its acting step runs through (`cpp_mujoco.agent.conditioner`), and the identity its
+    checkpoints carry. DreamerV3 is the default; LS-Imagine and CPP are built from
     parts of their own (`cpp_mujoco.ls_imagine.parts`), not from subclasses of `Agent`."""
 
     networks: NetworkBuilder = build_networks
     imagination: Imagination = dataclasses.field(default_factory=Imagination)
-    predict: bool = False   # CPP's cognition reads the prior's ô_t and r̂_t of every policy step
+    conditioner: ConditionerFactory | None = None
     # Saved with the weights ("variant") and compared on load: e.g. {"agent": "cpp", "ls": {...}}.
     identity: dict[str, Any] = dataclasses.field(default_factory=dict)
     # Dotted identity keys a checkpoint may differ in (LS-Imagine's reward settings, which a warm
@@ -178,6 +186,11 @@ class Agent:
                                 lr_scale=config.head_lr_scale)
         self.actor_opt = Optimizer(self.behavior.actor.parameters(), config.actor_opt)
         self.critic_opt = Optimizer(self.behavior.critic.parameters(), config.critic_opt)
+        make = self.parts.conditioner
+        # The run's conditioner; evaluation forks it (`start`).
+        self.conditioner = None if make is None else make(self.wm.encoder.out_dim)
+        self.inputs = () if make is None else tuple(self.conditioner.inputs)
+        self.fields = {} if make is None else dict(self.conditioner.fields)
         if config.compile:
             self._compile()
 
@@ -211,9 +224,36 @@ class Agent:
         return PolicyState(latent, torch.zeros(batch, self.wm.rssm.action_dim, device=self.device))
 
     # -- acting -------------------------------------------------------------------------------
+    def start(self, batch: int, conditioner: Conditioner | None = None) -> PolicyState:
+        """The policy state before a batch's first step: with `conditioner` (a fork of the run's:
+        evaluation, the viewer), or the run's own (`self.conditioner`, the training envs')."""
+        conditioner = conditioner if conditioner is not None else self.conditioner
+        if conditioner is not None and conditioner.num_envs != batch:
+            raise ValueError(f"the conditioner is for {conditioner.num_envs} envs, the batch has {batch}; "
+                             f"act on other envs with agent.start({batch}, agent.conditioner.fork({batch}))")
+        return PolicyState(None, None, conditioner)
+
+    def settle(self, obs: dict[str, Any], state: PolicyState | None = None) -> None:
+        """The step's arrival, for a conditioner (the state's, or the run's): it takes in what the
+        previous action led to (CPP: commits step t-1 to the memories) now, not at the next
+        `policy` call, so its state is current when the run is evaluated or checkpointed."""
+        conditioner = state.conditioner if state is not None else self.conditioner
+        if conditioner is not None:
+            conditioner.settle(obs)
+
+    def random_step(self, obs: dict[str, Any], state: PolicyState | None, rng: np.random.Generator
+                    ) -> tuple[np.ndarray, PolicyState, dict[str, Any]]:
+        """Prefill's step: uniform random actions from `rng`, with no network run. A conditioner
+        begins the step, so it is recorded as every step is (info["record"]), and is not ended:
+        prefill steps have no embedding and enter no cognition."""
+        batch = len(obs["is_first"])
+        state = state if state is not None else self.start(batch)
+        info = {} if state.conditioner is None else {"record": state.conditioner.begin(obs)}
+        return self.actions.random(rng, batch), state, info
+
     @torch.no_grad()
     def policy(self, obs: dict[str, Any], state: PolicyState | None = None,
-               mode: Literal["sample", "mode"] = "sample", predict: bool | None = None,
+               mode: Literal["sample", "mode"] = "sample", predict: bool = False,
                generator: Sequence[torch.Generator] | None = None
                ) -> tuple[np.ndarray, PolicyState, dict[str, Any]]:
         """One step for a batch of envs. Returns (action, new state, info): int64 indices (B,) for a
@@ -223,18 +263,27 @@ class Agent:
         RNG, or with `generator` (B,) from row i's own torch.Generator (on the agent's device), so an
         env's actions do not depend on which envs share its batch (evaluation).
 
-        info["action_probs"] (B, n): the actor's probabilities (Discrete only). info["embed"]: encoder embedding (B, E) of the current obs. With predict=True also the
+        info["action_probs"] (B, n): the actor's probabilities (Discrete only). info["embed"]: encoder
+        embedding (B, E) of the current obs. With predict=True also the
         prior's prediction of the current step made before seeing it: info["prior_recon"]
         (dict key -> (B, H, W, C) in [0, 1] for images, (B, D) for vectors) and
         info["prior_reward"] (B,), the extrinsic reward head's r̂_t (not the intrinsic head's:
-        CPP compares it with the env's reward, Eqs. 19 and 23). predict=None: the parts' default."""
+        CPP compares it with the env's reward, Eqs. 19 and 23).
+
+        With a conditioner (the state's; `start`) the step runs through it: its `begin` gives
+        wm_cond and ac_cond (not read from obs) and info["record"] (what the step records), its
+        `end` sees the info (always with the prior's predictions) and adds its per-env values."""
         assert mode in ("sample", "mode"), mode
-        predict = self.parts.predict if predict is None else predict
+        state = state if state is not None else self.start(len(obs["is_first"]))
+        conditioner = state.conditioner
+        record = conditioner.begin(obs) if conditioner is not None else None
+        predict = predict or conditioner is not None
         data = self.wm.preprocess(self.to_torch(obs))
         batch = data["is_first"].shape[0]
-        wm_cond, ac_cond = data.get("wm_cond"), data.get("ac_cond")
-        if state is None:
-            state = self.initial_state(batch, wm_cond)
+        cond = self.to_torch({k: record[k] for k in ("wm_cond", "ac_cond")}) if record is not None else data
+        wm_cond, ac_cond = cond.get("wm_cond"), cond.get("ac_cond")
+        if state.latent is None:
+            state = self.initial_state(batch, wm_cond)._replace(conditioner=conditioner)
         embed = self.wm.encode(data)
         latent, prior = self.wm.rssm.obs_step(state.latent, state.action, embed, data["is_first"], wm_cond,
                                               generator=generator)
@@ -247,7 +296,10 @@ class Agent:
             info["prior_recon"] = self._decode_feat(prior.feat(), wm_cond)
             reward = self.wm.head_dist("reward", self.wm.head_input("reward", prior.feat(), wm_cond))
             info["prior_reward"] = reward.mean.cpu().numpy()
-        new_state = PolicyState(latent, self.wm.pad_action(action))
+        if conditioner is not None:
+            info["record"] = record
+            info.update(conditioner.end(obs, info))
+        new_state = PolicyState(latent, self.wm.pad_action(action), conditioner)
         return self._env_action(action).cpu().numpy(), new_state, info
 
     def _env_action(self, action: Tensor) -> Tensor:
@@ -354,13 +406,15 @@ class Agent:
 
     # -- checkpoints --------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
-        """Networks, optimisers, return normaliser (inside behavior), the config as a plain dict
-        and the parts' identity ("variant")."""
+        """Networks, optimisers, return normaliser (inside behavior), the config as a plain dict,
+        the parts' identity ("variant") and the run's conditioner ("conditioner": CPP's memories)."""
         state = {"config": to_dict(self.config), "world_model": self.wm.state_dict(),
                  "behavior": self.behavior.state_dict(), "wm_opt": self.wm_opt.state_dict(),
                  "actor_opt": self.actor_opt.state_dict(), "critic_opt": self.critic_opt.state_dict()}
         if self.parts.identity:
             state["variant"] = dict(self.parts.identity)
+        if self.conditioner is not None:
+            state["conditioner"] = self.conditioner.state_dict()
         return state
 
     def _check_identity(self, saved: dict[str, Any] | None) -> None:
@@ -378,7 +432,9 @@ class Agent:
         """Load a checkpoint; raises ValueError, loading nothing, when its config differs beyond
         the runtime fields and the seed (loaded weights replace what the seed initialised) and,
         for a `warm_start` (a new run initialised from another's agent), the TUNABLE_FIELDS, or
-        when its parts' identity differs (`Parts.identity`, beyond `Parts.loose`)."""
+        when its parts' identity differs (`Parts.identity`, beyond `Parts.loose`), or when the
+        conditioner's state does not fit. A warm start keeps this agent's fresh conditioner: its
+        state belongs to the other run's env streams."""
         self._check_identity(state.get("variant"))
         saved = flatten(to_dict(from_dict(AgentConfig, drop_legacy(state["config"]))))
         mine = flatten(to_dict(self.config))
@@ -386,11 +442,19 @@ class Agent:
         diff = sorted(k for k in mine if k not in free and saved.get(k) != mine[k])
         if diff:
             raise ValueError(f"checkpoint config differs in {diff}")
+        own = self.conditioner is not None and not warm_start
+        if own:
+            if "conditioner" not in state:
+                raise ValueError("checkpoint holds no conditioner state (the agent's cognition)")
+            # A trial load first: a state that does not fit is refused before anything is loaded.
+            self.parts.conditioner(self.wm.encoder.out_dim).load_state_dict(state["conditioner"])
         self.wm.load_state_dict(state["world_model"])
         self.behavior.load_state_dict(state["behavior"])
         self.wm_opt.load_state_dict(state["wm_opt"])
         self.actor_opt.load_state_dict(state["actor_opt"])
         self.critic_opt.load_state_dict(state["critic_opt"])
+        if own:   # into the run's own object: observers that log it hold a reference
+            self.conditioner.load_state_dict(state["conditioner"])
 
 
 def parameter_counts(config: AgentConfig, obs_space: gym.spaces.Dict | None = None,

@@ -1,6 +1,6 @@
-"""CPP: LS-Imagine's parts with the phase- and memory-conditioned networks
-(`cpp_mujoco.cpp.conditioning.cpp_agent`) and the cognition observer, which wraps the affordance
-observer and a `CognitionBatch` (the run's `cpp` section). Its ablations are recipes
+"""CPP: LS-Imagine's parts with the phase- and memory-conditioned networks and the cognition stack
+in the acting step (`cpp_mujoco.cpp.conditioning.cpp_agent`; the run's `cpp` section), and the
+cognition observer, which wraps the affordance observer and labels by the agent's decisions. Its ablations are recipes
 (recipes/cpp/*.yaml), reachable by their names: `--agent cpp_no_dmis` is
 `--agent cpp --configs no_dmis`."""
 
@@ -24,9 +24,9 @@ if TYPE_CHECKING:
 
 def build(cfg: TrainConfig, obs_space: gym.spaces.Dict, act_space: gym.Space) -> Built:
     affordance = affordance_observer(cfg, obs_space, labels=True)
-    agent = cpp_agent(obs_space, act_space, cfg.agent, cfg.ls_imagine, agent_name=cfg.run.agent)
-    observer = CognitionObserver(affordance, cfg.env.num_envs, agent.wm.encoder.out_dim, int(act_space.n), cfg.cpp)
-    return Built(agent, [observer])
+    agent = cpp_agent(obs_space, act_space, cfg.agent, cfg.ls_imagine, cfg.cpp, cfg.env.num_envs,
+                      agent_name=cfg.run.agent)
+    return Built(agent, [CognitionObserver(affordance, agent.conditioner)])
 
 
 SPEC = AgentSpec(

@@ -6,21 +6,28 @@ returns a `Built`. `Built` holds the agent (`AgentLike`) and a list of observers
 The training loop calls, for every vector step:
 
     step = driver.step(action)                        # obs keys, action, reward, is_first, is_terminal
-    for o in observers: step.update(o.on_step(step, info))   # add fields, e.g. "wm_cond", affordance map
-    action, state, agent_info = agent.policy(policy_obs(step), state)
+    for o in observers: step.update(o.on_step(step, info))   # before the policy: e.g. the affordance map
+    agent.settle(policy_obs(step), state)             # the step's arrival (CPP: commit step t-1 to memory)
+    action, state, agent_info = agent.policy(policy_obs(step), state)   # prefill: agent.random_step
+    step.update(agent_info.get("record", {}))         # what the agent's acting step records (CPP: φ, c, θ, j_t)
+    for o in observers: step.update(o.on_policy(step, agent_info))  # after it: e.g. jump labels by its j_t
     index = replay.add(step)                          # flat replay indices of this step
     for o in observers: o.on_added(index, step, agent_info, replay)   # e.g. resolve pending labels
 
-Observers declare the extra replay fields they produce (`fields`: key -> (shape, dtype)) and the
-extra observation keys the agent sees (`obs_spaces`), so the agent and the replay are built with
-them. LS-Imagine and CPP plug in here: the affordance pipeline as an observer adding the affordance
-channel and intrinsic reward (`cpp_mujoco.ls_imagine.observer`), the cognition stack adding
-"wm_cond"/"ac_cond" (phase, memory context) and reading `agent_info["embed"]`/prior predictions
-(`cpp_mujoco.cpp.observer`), jump labels written back with `replay.set`. Observers are
-checkpointed with the run (`state_dict`).
+`policy_obs(step)` holds the env's observation keys, the observers' `policy_keys`, "is_first" and
+the agent's `inputs` (keys its acting step reads: CPP's cognition reads the action and reward that
+arrived with the step and the step's affordance maps). Observers declare the extra replay fields
+they produce (`fields`: key -> (shape, dtype)) and the extra observation keys the agent sees
+(`obs_spaces`); the agent declares what it records (`AgentLike.fields`); the agent and the replay
+are built with them. LS-Imagine and CPP plug in here: the affordance pipeline as an observer adding
+the affordance channel and intrinsic reward (`cpp_mujoco.ls_imagine.observer`), CPP's cognition
+inside the agent's acting step (`cpp_mujoco.cpp.acting`) with an observer that labels jumps by its
+decisions (`cpp_mujoco.cpp.observer`), jump labels written back with `replay.set`. Observers are
+checkpointed with the run (`state_dict`); the agent's state includes its cognition.
 
 Evaluation episodes (and the viewer's checkpoint policy) use `observer.evaluator(num_envs)`, an
-observer of their own that never touches the run's state; for every step of the eval envs:
+observer of their own that never touches the run's state, and a policy state whose conditioner
+is a fork of the run's (`agent.start(n, agent.conditioner.fork(n))`); for every step of the eval envs:
 
     step = {obs keys, "is_first", "reward" (that arrived with the obs), "action" (each env's last)}
     for e in evaluators: step.update(e.on_step(step, {}))
@@ -39,16 +46,30 @@ import numpy as np
 
 @runtime_checkable
 class AgentLike(Protocol):
-    """What the driver, replay, evaluation and viewer use of an agent (`cpp_mujoco.agent.Agent` and
-    its LS-Imagine and CPP subclasses implement it)."""
+    """What the driver, replay, evaluation and viewer use of an agent (`cpp_mujoco.agent.Agent`, which every built-in agent is, implements it)."""
 
     obs_space: gym.spaces.Dict
     act_space: gym.Space
+    # Step keys the acting step reads beyond the observation keys, the fields it records with every
+    # step (key -> (shape, dtype)) and its conditioner (`cpp_mujoco.agent.conditioner`; None: none).
+    inputs: tuple[str, ...]
+    fields: dict[str, tuple[tuple[int, ...], Any]]
+    conditioner: Any
 
     def policy(self, obs: dict[str, Any], state: Any = None, mode: str = "sample", predict: bool = False,
                generator: Any = None) -> tuple[np.ndarray, Any, dict[str, Any]]:
         """One action per env of a (B, ...) observation batch, the next state, and info. `generator`:
         None (torch's global RNG) or one torch.Generator per env for every draw (evaluation)."""
+
+    def start(self, batch: int, conditioner: Any = None) -> Any:
+        """The policy state before a batch's first step (with `conditioner`: a fork of the run's)."""
+
+    def settle(self, obs: dict[str, Any], state: Any = None) -> None:
+        """The step's arrival: a conditioner takes in what the previous action led to."""
+
+    def random_step(self, obs: dict[str, Any], state: Any, rng: np.random.Generator
+                    ) -> tuple[np.ndarray, Any, dict[str, Any]]:
+        """Prefill: uniform random actions; info["record"] as `policy` records the step."""
 
     def train(self, batch: dict[str, Any]) -> dict[str, float]:
         """One update from a (B, T, ...) replay batch; returns scalar metrics."""
@@ -62,9 +83,7 @@ class Observer:
     """Base hook: does nothing. Subclass and override what you need."""
 
     fields: dict[str, tuple[tuple[int, ...], Any]] = {}
-    # Evaluators: whether on_policy needs the policy's prior predictions (agent.policy(predict=True)).
-    needs_prediction: bool = False
-    # Keys of `fields` the policy also receives (e.g. "wm_cond", "ac_cond", an image channel).
+    # Keys of `fields` the policy also receives (e.g. an image channel).
     policy_keys: tuple[str, ...] = ()
 
     def obs_spaces(self) -> dict[str, gym.Space]:
@@ -72,14 +91,19 @@ class Observer:
         return {}
 
     def on_step(self, step: dict[str, np.ndarray], info: dict[str, Any]) -> dict[str, np.ndarray]:
-        """Called after every env step (and the first reset) with the step record (B, ...).
-        Returns values (B, ...) for this observer's fields."""
+        """Called after every env step (and the first reset) with the step record (B, ...), before
+        the policy acts on it. Returns values (B, ...) for this observer's fields, and any step
+        keys the policy's inputs name."""
+        return {}
+
+    def on_policy(self, step: dict[str, np.ndarray], agent_info: dict[str, Any] | None) -> dict[str, np.ndarray]:
+        """After the policy acted on `step` (which now holds the agent's record), with its info
+        (in prefill, that of `random_step`). Returns values for this observer's remaining fields."""
         return {}
 
     def on_added(self, index: np.ndarray, step: dict[str, np.ndarray], agent_info: dict[str, Any] | None,
                  replay) -> None:
-        """After the step went into replay at flat `index` (B,); agent_info is the policy's info
-        for this step (None during prefill)."""
+        """After the step went into replay at flat `index` (B,)."""
 
     def relabel(self, replay, source: Any) -> None:
         """A warm start (`init_replay`) loaded another run's replay; ``source`` is that run's
@@ -97,15 +121,6 @@ class Observer:
         per-episode evaluators (`training.episodes.PerEpisode` hands each its row in `step`).
         Default: none."""
         return {}
-
-    def prefetch(self, step: dict[str, np.ndarray], agent_info: dict[str, Any]) -> None:
-        """Evaluators only: `on_policy`'s arguments, announced to every per-episode evaluator of a
-        batch (`training.episodes.PerEpisode`) before any of them gets `on_policy`, so that those
-        reading shared state compute what they need of it for all rows at once (CPP: the cosines
-        with the run's episodic memory). Changes nothing `on_policy` computes. Default: nothing."""
-
-    def on_policy(self, step: dict[str, np.ndarray], agent_info: dict[str, Any]) -> None:
-        """Evaluators only: after the policy acted on `step`, with its info."""
 
     def metrics(self) -> dict[str, float]:
         return {}

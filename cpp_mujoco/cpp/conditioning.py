@@ -13,35 +13,38 @@
   * Eq. 2's η(φ): w_explore(φ)/0.5 multiplies the actor's entropy coefficient, per imagination
     start, from the batch key "entropy_scale" (B, T), which the core gathers per trajectory into
     `Trajectory.entropy_scale` (N,) (zoomed starts and branches take their source step's).
-  * Eq. 12 belongs to data collection (the cognition observer's jump flag at θ_t, from which the
-    jump labels are built). Imagination jumps by LS-Imagine's rule and threshold
+  * Its acting step runs the cognition stack (`cpp_mujoco.cpp.acting.Cognition`, the parts'
+    conditioner): the policy computes φ, c and θ itself and records them with the step.
+  * Eq. 12 belongs to data collection (the acting step's jump decision at θ, which the
+    affordance observer's zoom and jump labels follow). Imagination jumps by LS-Imagine's rule and threshold
     (`ls_imagine.jump_threshold`, 0.5, and `ls_imagine.jump_prob`): the jump head already learned
     from labels gated by θ_t, so thresholding it at θ_t again would count θ twice
     (docs/decisions.md "CPP imagines with LS-Imagine's jump rule, not θ_t"). θ_t stays in replay
     (`THETA_KEY`) for the viewer and the diagnostics.
 
 The cognition features f(o) are the encoder's embeddings (docs/cpp.md item 19), of size
-`agent.wm.encoder.out_dim`. The parts' `predict=True` makes `policy` return the prior's ô_t and r̂_t,
-which the cognition observer needs.
+`agent.wm.encoder.out_dim`. The policy predicts the prior's ô_t and r̂_t on every step: the
+cognition's ε_o and reward error need them.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import gymnasium as gym
 import torch
 
 from cpp_mujoco.agent.agent import Agent
 from cpp_mujoco.agent.config import AgentConfig
+from cpp_mujoco.cpp.acting import PHASE_DIM, Cognition
 from cpp_mujoco.cpp.memory import context_dim
+from cpp_mujoco.cpp.stack import CognitionConfig
 from cpp_mujoco.ls_imagine.long_term import LSImagineConfig, with_affordance, with_ls_heads
 from cpp_mujoco.ls_imagine.parts import ls_parts, require_discrete
 
 Tensor = torch.Tensor
-PHASE_DIM = 3  # explore / approach / complete (Eq. 16)
 CONDITIONED_HEADS = ("reward", "intrinsic")
-THETA_KEY = "theta"  # replay key of θ_t, written by the cognition observer (viewer, diagnostics)
 
 
 def cpp_core_config(config: AgentConfig, num_actions: int) -> AgentConfig:
@@ -57,15 +60,18 @@ def cpp_core_config(config: AgentConfig, num_actions: int) -> AgentConfig:
 
 
 def cpp_agent(obs_space: gym.spaces.Dict, act_space: gym.spaces.Discrete, core: AgentConfig,
-              ls: LSImagineConfig = LSImagineConfig(), agent_name: str = "cpp") -> Agent:
+              ls: LSImagineConfig = LSImagineConfig(), cognition: CognitionConfig | None = None,
+              num_envs: int = 1, agent_name: str = "cpp") -> Agent:
     """LS-Imagine with the phase-conditioned world model (Eq. 11), the phase- and memory-aware
-    actor-critic (Eq. 14) and phase-scaled exploration (Eq. 2, the batch key "entropy_scale").
-    The ablations share the networks: they differ in the cognition config their observer runs
+    actor-critic (Eq. 14), phase-scaled exploration (Eq. 2, the batch key "entropy_scale") and
+    the cognition stack of `num_envs` training envs in its acting step (`cognition`: the run's
+    `cpp` section). The ablations share the networks: they differ in the cognition config
     (`agent_name` is only the checkpoint's identity)."""
     require_discrete(agent_name, act_space)
     ls = dataclasses.replace(ls, intrinsic_head=True)
     obs_space = with_affordance(obs_space) if ls.affordance_channel else obs_space
     n = int(act_space.n)
     config = cpp_core_config(with_ls_heads(core, ls, long_term=True), n)
-    return Agent(obs_space, act_space, config,
-                 ls_parts(agent_name, ls, predict=True, cpp={"context_dim": context_dim(n)}))
+    parts = ls_parts(agent_name, ls, cpp={"context_dim": context_dim(n)})
+    conditioner = functools.partial(Cognition, cognition, num_envs, action_dim=n)   # -> (feature_dim)
+    return Agent(obs_space, act_space, config, dataclasses.replace(parts, conditioner=conditioner))

@@ -47,6 +47,10 @@ from cpp_mujoco.affordance.score import INTRINSIC_SCALE, SIGMA_FRAC, IntrinsicRe
 from cpp_mujoco.core.interfaces import Observer
 from cpp_mujoco.ls_imagine.jump_labels import discounted_mean
 
+# A step's U-Net maps M_t (B, H, W) float32 in [0, 1], computed once per step before the policy (by
+# `on_step`; in evaluation once for a batch of per-episode evaluators, `AffordanceEval.batch_inputs`).
+# Not a replay field: the replay keeps round(255 M_t), "affordance".
+MAPS_KEY = "affordance_maps"
 LABEL_FIELDS = ("intrinsic", "zoom_intrinsic", "jump", "jump_mask", "zoom_mask", "delta", "long_return",
                 "long_mask")
 
@@ -100,15 +104,26 @@ class AffordanceObserver(Observer):
         return {"affordance": gym.spaces.Box(0, 255, self.channel_shape, np.uint8)}
 
     # -- per step -----------------------------------------------------------------------------
-    def on_step(self, step: dict[str, np.ndarray], info: dict[str, Any], maps: np.ndarray | None = None,
-                decisions: np.ndarray | None = None) -> dict[str, np.ndarray]:
-        """The step's fields; `maps` and `decisions` as `AffordancePipeline.step` takes them (CPP's
-        cognition observer passes the maps it predicted and its Eq. 12 decisions)."""
+    def on_step(self, step: dict[str, np.ndarray], info: dict[str, Any]) -> dict[str, np.ndarray]:
+        """Before the policy: the U-Net maps M_t (MAPS_KEY, for the step's other consumers: CPP's
+        cognition, this observer's `on_policy`) and, with labels, the policy's affordance channel."""
+        maps = np.asarray(self.predictor.predict(np.asarray(step[self.image_key]), self.task))
+        out = {MAPS_KEY: maps}
+        if self.labels:
+            out["affordance"] = to_channel(maps)
+        return out
+
+    def on_policy(self, step: dict[str, np.ndarray], agent_info: dict[str, Any] | None,
+                  decisions: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """After the policy: the rest of the step's fields from its maps; `decisions` (N,) bool: an
+        outside jump decision per env as `AffordancePipeline.step` takes it (CPP's Eq. 12,
+        which its acting step records)."""
         rgb = np.asarray(step[self.image_key])
         first = np.asarray(step["is_first"], bool)
         for i in np.flatnonzero(first):
             self._end_episode(int(i))
-        out = self.pipe.step(rgb, np.asarray(step["reward"], np.float64), maps=maps, decisions=decisions)
+        out = self.pipe.step(rgb, np.asarray(step["reward"], np.float64), maps=np.asarray(step[MAPS_KEY]),
+                             decisions=decisions)
         intrinsic = np.where(first, 0.0, out.intrinsic).astype(np.float32)
         self._current = out.index.copy()
         n = self.num_envs
@@ -129,7 +144,7 @@ class AffordanceObserver(Observer):
         if not self.labels:
             return {"intrinsic": intrinsic}
         self._zoomed = out.is_zoomed.copy()
-        return {"affordance": to_channel(out.maps), "zoom_rgb": out.zoomed_rgb.astype(np.uint8),
+        return {"zoom_rgb": out.zoomed_rgb.astype(np.uint8),
                 "zoom_affordance": np.where(out.zoom[:, None, None, None], to_channel(out.zoomed_maps), 0
                                             ).astype(np.uint8),
                 "intrinsic": intrinsic, "zoom_intrinsic": np.where(first, 0.0, out.zoom_intrinsic).astype(np.float32),
@@ -230,11 +245,6 @@ class AffordanceObserver(Observer):
             self.pipe.intrinsic.load_state_dict(state["intrinsic"])
 
 
-# An evaluation step's U-Net maps (B, H, W) float32 in [0, 1], computed once for a batch of
-# per-episode evaluators (`AffordanceEval.batch_inputs`).
-MAPS_KEY = "affordance_maps"
-
-
 class AffordanceEval(Observer):
     """AffordanceObserver's evaluation side: the affordance channel the policy reads (with labels,
     i.e. for ls_imagine / cpp), computed by the run's predictor; no labels, no training state.
@@ -264,4 +274,7 @@ class AffordanceEval(Observer):
         return {MAPS_KEY: self.maps(np.asarray(step[self.image_key]))} if self.policy_keys else {}
 
     def on_step(self, step: dict[str, np.ndarray], info: dict[str, Any]) -> dict[str, np.ndarray]:
-        return self.channel(self.step_maps(step)) if self.policy_keys else {}
+        if not self.policy_keys:
+            return {}
+        maps = self.step_maps(step)
+        return {MAPS_KEY: maps, **self.channel(maps)}   # the maps too: CPP's acting step reads them

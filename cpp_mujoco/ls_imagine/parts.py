@@ -123,9 +123,9 @@ def identity(agent_name: str, ls: LSImagineConfig, **more: Any) -> dict[str, Any
 LOOSE = tuple(f"ls.{k}" for k in REWARD_FIELDS)
 
 
-def ls_parts(agent_name: str, ls: LSImagineConfig, predict: bool = False, **identity_more: Any) -> Parts:
+def ls_parts(agent_name: str, ls: LSImagineConfig, **identity_more: Any) -> Parts:
     """The long-term world model, mixed imagination and the identity of `agent_name`."""
-    return Parts(networks=ls_networks(ls), imagination=LSImagination(ls), predict=predict,
+    return Parts(networks=ls_networks(ls), imagination=LSImagination(ls),
                  identity=identity(agent_name, ls, **identity_more), loose=LOOSE)
 
 

@@ -9,6 +9,8 @@ Layout under `<logdir>/checkpoints/`:
                          (training.replay_files; written before the checkpoint that first needs them)
     latest               name of the newest complete checkpoint
 Checkpoints made before the chunk files hold the whole replay as `replay.npz`; they still load.
+Checkpoints made while CPP's cognition ran in its observer hold it there; loading moves it to the
+agent's conditioner, where it is now (`_cognition_into_agent`).
 
 Writing goes to a hidden temp directory, every file fsync'ed, the manifest last, then the
 directory is renamed into place (os.replace) and `latest` is replaced atomically. A crash at any
@@ -205,6 +207,18 @@ def latest(root: str | Path) -> Path | None:
     return ckpts[-1] if ckpts else None
 
 
+CONDITIONER_KEYS = ("cognition", "observed", "last")   # CPP's cognition state, as its observer kept it
+
+
+def _cognition_into_agent(state: dict[str, Any]) -> dict[str, Any]:
+    """A checkpoint whose CPP cognition state sits in an observer's state (before the cognition
+    moved into the agent's acting step) with that state moved to the agent's "conditioner"."""
+    for observer in state.get("observers", []):
+        if "conditioner" not in state.get("agent", {}) and all(k in observer for k in CONDITIONER_KEYS):
+            state["agent"]["conditioner"] = {k: observer.pop(k) for k in CONDITIONER_KEYS}
+    return state
+
+
 def load(path: str | Path, with_replay: bool = True) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any] | None]:
     """(manifest, state, replay state) of a verified checkpoint. Refuses a corrupt one, naming
     the previous intact checkpoint if there is one."""
@@ -224,7 +238,7 @@ def load(path: str | Path, with_replay: bool = True) -> tuple[dict[str, Any], di
         hint = (f" The previous checkpoint {good} is intact and was kept; resume from it with "
                 f"--checkpoint {good} (or delete {path})." if good else " No intact earlier checkpoint exists.")
         raise CheckpointError(f"{e}. Refusing to load it; nothing was loaded.{hint}") from None
-    state = torch.load(path / "state.pt", map_location="cpu", weights_only=False)
+    state = _cognition_into_agent(torch.load(path / "state.pt", map_location="cpu", weights_only=False))
     replay = None
     if with_replay and "replay.json" in manifest["files"]:
         replay = replay_files.read(path.parent / replay_files.FOLDER, replay_files.load_index(path))

@@ -6,7 +6,8 @@ summary and the eval report. Used by the training loop's periodic evaluation and
 An episode's actions depend only on the agent and its seed, not on how many envs are batched or
 which episodes share the batch (docs/design.md "Training and evaluation"): every draw of the
 policy comes from a torch.Generator of the episode's own, seeded with its seed, and the
-evaluators run per episode, each starting from the run's state (`PerEpisode`).
+evaluators and the agent's conditioner run per episode, each starting from the run's state
+(`PerEpisode`, `PerEpisodeConditioner`).
 """
 
 from __future__ import annotations
@@ -29,17 +30,24 @@ def evaluation_step(agent, evaluators: list, step: dict[str, np.ndarray], obs_ke
                     ) -> tuple[np.ndarray, Any, dict[str, Any]]:
     """One policy step of evaluation envs (`Observer.evaluator`'s protocol): the evaluators add
     their fields to `step` (obs keys, is_first, action, reward), the agent acts on the env obs keys
-    plus their policy keys (its draws from `generator`, one per env, if given), then the evaluators
-    see its info. Returns (action, state, agent_info)."""
+    plus their policy keys and its own inputs (its draws from `generator`, one per env, if given),
+    then the evaluators see its info. `state`: the policy state, whose conditioner must be a fork
+    of the run's (`evaluation_state`). Returns (action, state, agent_info)."""
     for e in evaluators:
         step.update(e.on_step(step, {}))
     keys = list(obs_keys) + ["is_first"] + [k for e in evaluators for k in e.policy_keys]
-    predict = predict or any(e.needs_prediction for e in evaluators)
+    keys += [k for k in agent.inputs if k not in keys]
     action, state, agent_info = agent.policy({k: step[k] for k in keys}, state, mode=mode, predict=predict,
                                              generator=generator)
     for e in evaluators:
         e.on_policy(step, agent_info)
     return action, state, agent_info
+
+
+def evaluation_state(agent, num_envs: int):
+    """The policy state of `num_envs` envs outside the run: with a fork of the run's conditioner
+    (None for an agent without one: the policy starts its state itself)."""
+    return None if agent.conditioner is None else agent.start(num_envs, agent.conditioner.fork(num_envs))
 
 
 def _row(value: Any, i: int) -> Any:
@@ -49,41 +57,49 @@ def _row(value: Any, i: int) -> Any:
     return value[i:i + 1] if isinstance(value, np.ndarray) else value
 
 
-class PerEpisode(Observer):
-    """The evaluators of a batch of eval slots, one set per slot and episode: `restart(i)` gives
-    slot i fresh ones (`Observer.evaluator(1)` of each run observer) when it starts an episode, so
-    each episode's observer state (CPP's feature statistics and memories, phase, regulator) starts
-    from the run's and is never shared with the episodes batched beside it or played before it.
-    Acts as one evaluator of the whole batch: what depends only on the step's frames (the U-Net's
-    maps, `Observer.batch_inputs`) is computed once for all rows by slot 0's evaluators, each
-    slot's evaluators get their row of it in their step, and their fields are stacked. After the
-    policy, every slot's evaluators see their row in `Observer.prefetch` before any gets `on_policy`
-    (CPP's episodes compute their cosines with the run's episodic memory in one pass)."""
+class _Slots:
+    """Per-slot objects of a batch of eval slots, one per slot and episode: `restart(i)` gives slot
+    i a fresh one when it starts an episode, so each episode starts from the run's state and
+    shares nothing with the episodes batched beside it or played before it."""
 
-    def __init__(self, observers: list[Observer], num_envs: int):
-        self.observers = observers
-        self.slots = [self._fresh() for _ in range(num_envs)]
-        self._unused = set(range(num_envs))   # slots whose evaluators have seen no step yet
-        self.policy_keys = tuple(k for e in self.slots[0] for k in e.policy_keys)
-        self.needs_prediction = any(e.needs_prediction for e in self.slots[0])
-        self._rows: list[dict[str, np.ndarray]] = []
-
-    def _fresh(self) -> list[Observer]:
-        return [o.evaluator(1) for o in self.observers]
+    def __init__(self, fresh: Callable[[], Any], num_envs: int):
+        self._fresh = fresh
+        self.slots = [fresh() for _ in range(num_envs)]
+        self._unused = set(range(num_envs))   # slots that have seen no step yet
 
     def restart(self, i: int) -> None:
-        if i in self._unused:   # still fresh: no need to build (and copy the run's state into) others
+        if i in self._unused:   # still fresh: no need to build (and copy the run's state into) another
             self._unused.discard(i)
         else:
             self.slots[i] = self._fresh()
 
-    def on_step(self, step: dict[str, np.ndarray], info: dict[str, Any]) -> dict[str, np.ndarray]:
+    def used(self) -> None:
         self._unused.clear()
+
+
+class PerEpisode(Observer):
+    """The evaluators of a batch of eval slots, one set per slot and episode (`_Slots`:
+    `Observer.evaluator(1)` of each run observer). Acts as one evaluator of the whole batch: what
+    depends only on the step's frames (the U-Net's maps, `Observer.batch_inputs`) is computed once
+    for all rows by slot 0's evaluators, each slot's evaluators get their row of it in their step,
+    and their fields are stacked."""
+
+    def __init__(self, observers: list[Observer], num_envs: int):
+        self.episodes = _Slots(lambda: [o.evaluator(1) for o in observers], num_envs)
+        self.policy_keys = tuple(k for e in self.episodes.slots[0] for k in e.policy_keys)
+        self._rows: list[dict[str, np.ndarray]] = []
+
+    def restart(self, i: int) -> None:
+        self.episodes.restart(i)
+
+    def on_step(self, step: dict[str, np.ndarray], info: dict[str, Any]) -> dict[str, np.ndarray]:
+        self.episodes.used()
+        slots = self.episodes.slots
         shared: dict[str, np.ndarray] = {}
-        for e in self.slots[0]:   # stateless (batch_inputs' contract): any slot's evaluators will do
+        for e in slots[0]:   # stateless (batch_inputs' contract): any slot's evaluators will do
             shared.update(e.batch_inputs(step))
         self._rows, keys = [], []
-        for i, evaluators in enumerate(self.slots):
+        for i, evaluators in enumerate(slots):
             row = {**_row(step, i), **_row(shared, i)}
             for e in evaluators:
                 produced = e.on_step(row, info)
@@ -92,12 +108,42 @@ class PerEpisode(Observer):
             self._rows.append(row)
         return {k: np.concatenate([row[k] for row in self._rows]) for k in keys}
 
-    def on_policy(self, step: dict[str, np.ndarray], agent_info: dict[str, Any]) -> None:
-        infos = [_row(agent_info, i) for i in range(len(self.slots))]
-        for phase in ("prefetch", "on_policy"):   # every slot announces its row before any acts on it
-            for evaluators, row, info in zip(self.slots, self._rows, infos):
-                for e in evaluators:
-                    getattr(e, phase)(row, info)
+    def on_policy(self, step: dict[str, np.ndarray], agent_info: dict[str, Any]) -> dict[str, np.ndarray]:
+        for i, (evaluators, row) in enumerate(zip(self.episodes.slots, self._rows)):
+            for e in evaluators:
+                e.on_policy(row, _row(agent_info, i))
+        return {}
+
+
+class PerEpisodeConditioner:
+    """The agent's conditioner for a batch of eval slots, one fork of the run's per slot and
+    episode (`_Slots`): CPP's cognition of each episode starts from the run's memories and is never
+    shared with the episodes beside it. Every slot's fork sees its row in `prefetch` before any is
+    ended (their cosines with the run's episodic memory in one pass)."""
+
+    def __init__(self, run, num_envs: int):
+        self.num_envs, self.inputs, self.fields = num_envs, run.inputs, run.fields
+        self.episodes = _Slots(lambda: run.fork(1), num_envs)
+
+    def restart(self, i: int) -> None:
+        self.episodes.restart(i)
+
+    def settle(self, step: dict[str, np.ndarray]) -> None:
+        self.episodes.used()
+        for i, c in enumerate(self.episodes.slots):
+            c.settle(_row(step, i))
+
+    def begin(self, step: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        self.episodes.used()
+        rows = [c.begin(_row(step, i)) for i, c in enumerate(self.episodes.slots)]
+        return {k: np.concatenate([r[k] for r in rows]) for k in rows[0]}
+
+    def end(self, step: dict[str, np.ndarray], info: dict[str, Any]) -> dict[str, np.ndarray]:
+        rows = [(_row(step, i), _row(info, i)) for i in range(self.num_envs)]
+        for c, (row, row_info) in zip(self.episodes.slots, rows):
+            c.prefetch(row, row_info)
+        out = [c.end(row, row_info) for c, (row, row_info) in zip(self.episodes.slots, rows)]
+        return {k: np.concatenate([o[k] for o in out]) for k in out[0]}
 
 
 def run_episodes(agent, env_fn: Callable[[], gym.Env], seeds: list[int], parallel: int = 8,
@@ -138,6 +184,7 @@ def run_episodes(agent, env_fn: Callable[[], gym.Env], seeds: list[int], paralle
     taken = np.zeros((n, 0 if actions.continuous else actions.size), np.int64)
     in_reach = np.zeros_like(taken)                                  # ... of them with a target in reach
     evaluators = PerEpisode(observers or [], n)
+    conditioner = None if agent.conditioner is None else PerEpisodeConditioner(agent.conditioner, n)
     # The agent's device: its generators must live where its tensors do (CPU for agents without one).
     generators = [torch.Generator(getattr(agent, "device", "cpu")) for _ in range(n)]
     bar = None
@@ -152,6 +199,8 @@ def run_episodes(agent, env_fn: Callable[[], gym.Env], seeds: list[int], paralle
             slot_seed[i] = queue.pop(0)
             generators[i].manual_seed(slot_seed[i])
             evaluators.restart(i)
+            if conditioner is not None:
+                conditioner.restart(i)
             obs_list[i], info = envs[i].reset(seed=slot_seed[i])
             start_distance[i] = closest[i] = info.get("target_distance", np.nan)
             taken[i], in_reach[i] = 0, 0
@@ -163,7 +212,7 @@ def run_episodes(agent, env_fn: Callable[[], gym.Env], seeds: list[int], paralle
 
     for i in range(n):
         start(i)
-    state = None
+    state = None if conditioner is None else agent.start(n, conditioner)
     template = {k: v for k, v in obs_list[0].items()}
     while any(s is not None for s in slot_seed):
         batch = {k: np.stack([(o if o is not None else template)[k] for o in obs_list]) for k in template}

@@ -73,9 +73,10 @@ def _due(every: int | None, now: int, before: int) -> bool:
     return bool(every) and now // every > before // every
 
 
-def replay_spec(obs_space: gym.spaces.Dict, actions: ActionSpec, observers: list) -> dict:
+def replay_spec(obs_space: gym.spaces.Dict, actions: ActionSpec, observers: list, agent_fields: dict) -> dict:
     spec = {k: (s.shape, s.dtype) for k, s in obs_space.spaces.items()}
     spec.update(base_fields(actions))
+    spec.update(agent_fields)   # what the agent's acting step records (CPP's cognition)
     for o in observers:
         spec.update(o.fields)
     return spec
@@ -207,7 +208,9 @@ class Trainer:
         self.batch_size, self.batch_length = acfg.batch_size, acfg.batch_length
         obs_space = agent_registry.agent_obs_space(self.driver.obs_space, self.observers)
         self.obs_keys = list(self.driver.obs_space.spaces) + [k for o in self.observers for k in o.policy_keys]
-        self.replay = Replay(replay_spec(obs_space, self.driver.actions, self.observers), cfg.replay.capacity,
+        self.obs_keys += [k for k in self.agent.inputs if k not in self.obs_keys]
+        self.replay = Replay(replay_spec(obs_space, self.driver.actions, self.observers, self.agent.fields),
+                             cfg.replay.capacity,
                              cfg.env.num_envs, self.batch_length, seed=cfg.run.seed,
                              rewarded_fraction=cfg.replay.rewarded_fraction, rewarded_beta=cfg.replay.rewarded_beta)
         self.replay_files = ReplayFiles(self.logdir / "checkpoints" / replay_files.FOLDER)
@@ -298,10 +301,11 @@ class Trainer:
         step, info = self.driver.reset()
         for o in self.observers:
             step.update(o.on_step(step, info))
+        state, agent_info = None, None
+        self.agent.settle(self.policy_obs(step), state)
         hook = self.hook
         if hook is not None:
             hook.on_step(self, step, info, None)
-        state, agent_info = None, None
         train_metrics: dict[str, list[float]] = {}
         update_seconds: list[float] = []
         episode_rows: list[dict[str, float]] = []
@@ -310,10 +314,12 @@ class Trainer:
         while c["env_steps"] < cfg.run.steps:
             # Act on the current step, then store it (the stored action is the one that led here).
             if c["env_steps"] < cfg.run.prefill:
-                action = self.driver.actions.random(self.rng, cfg.env.num_envs)
-                agent_info = None
+                action, state, agent_info = self.agent.random_step(self.policy_obs(step), state, self.rng)
             else:
                 action, state, agent_info = self.agent.policy(self.policy_obs(step), state)
+            step.update(agent_info.get("record", {}))
+            for o in self.observers:
+                step.update(o.on_policy(step, agent_info))
             index = self.replay.add(step)
             for o in self.observers:
                 o.on_added(index, step, agent_info, self.replay)
@@ -321,6 +327,7 @@ class Trainer:
             step, info, episodes = self.driver.step(action)
             for o in self.observers:
                 step.update(o.on_step(step, info))
+            self.agent.settle(self.policy_obs(step), state)   # before anything reads the agent's state
             c["env_steps"] += cfg.env.num_envs
             c["iteration"] += 1
             if hook is not None:

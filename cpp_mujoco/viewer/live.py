@@ -28,7 +28,7 @@ import mujoco
 import numpy as np
 import torch
 
-from cpp_mujoco.training.episodes import evaluation_step
+from cpp_mujoco.training.episodes import evaluation_state, evaluation_step
 from cpp_mujoco.training.loop import train
 from cpp_mujoco.training.run_dir import load_run_agent
 from cpp_mujoco.viewer.app import Viewer
@@ -297,17 +297,17 @@ class CheckpointPolicy:
 
     def __init__(self, built, obs_keys: list[str] | None = None, reconstruct: bool = True):
         self.agent = built.agent
-        self.evaluators = [o.evaluator(1) for o in built.observers]  # e.g. CPP's own cognition stack
+        self.evaluators = [o.evaluator(1) for o in built.observers]  # e.g. the affordance channel
         self.reconstruct = reconstruct
         self.obs_keys = obs_keys
-        self.state = None
+        self.state = evaluation_state(self.agent, 1)   # CPP: a fork of the run's cognition
         self.first = True
         self.last_action = 0
         self.data: dict[str, Any] = {}
         self.steps = 0
 
     def reset(self) -> None:
-        self.state, self.first, self.last_action = None, True, 0
+        self.state, self.first, self.last_action = evaluation_state(self.agent, 1), True, 0
 
     def __call__(self, obs: Mapping[str, np.ndarray], info: Mapping[str, Any]) -> int:
         step = {k: np.asarray(v)[None] for k, v in obs.items()}

@@ -14,7 +14,9 @@ import torch
 from cognition_configs import CPP_NAMES, cognition
 
 from cpp_mujoco.agent import Agent
-from cpp_mujoco.cpp.conditioning import THETA_KEY, cpp_agent
+from cpp_mujoco.cpp.acting import THETA_KEY
+from cpp_mujoco.cpp.conditioning import cpp_agent
+from cpp_mujoco.ls_imagine.observer import MAPS_KEY
 from cpp_mujoco.cpp.memory import context_dim
 from cpp_mujoco.training.config import agent_config
 
@@ -51,7 +53,8 @@ def test_config_dims(agent):
     assert {"reward", "intrinsic"} <= conditioned
     assert agent.parts.identity["cpp"]["context_dim"] == context_dim(A) == 2 * A + 8   # fixed: not the embedding size
     assert cfg.behavior.cond_dim == 3 + context_dim(A)
-    assert agent.parts.identity["agent"] == "cpp" and agent.parts.predict
+    assert agent.parts.identity["agent"] == "cpp"
+    assert agent.fields["ac_cond"] == ((cfg.behavior.cond_dim,), np.float32) and agent.fields["wm_cond"][0] == (3,)
 
 
 def test_wm_cond_reaches_prior_reward_heads_and_decoder(agent):
@@ -106,12 +109,10 @@ def test_entropy_scale_multiplies_entropy_coefficient(agent):
 
 
 def test_imagination_ignores_the_stored_theta(agent):
-    """Eq. 12 is applied while acting (the observer's jump flag at θ_t gates the jump labels); the
+    """Eq. 12 is applied while acting (the acting step's jump flag at θ_t gates the jump labels); the
     jump head learned from those labels, so imagination thresholds P_jump (1 - P_end) at
     LS-Imagine's 0.5, whatever θ_t the batch stores (θ_t stays in replay for the viewer)."""
-    from cpp_mujoco.cpp.observer import COG_FIELDS
-
-    assert THETA_KEY in COG_FIELDS and agent.parts.imagination.ls.jump_threshold == 0.5
+    assert THETA_KEY in agent.fields and agent.parts.imagination.ls.jump_threshold == 0.5
     data = agent.wm.preprocess(agent.to_torch(batch(agent)))
     with torch.no_grad():
         _, post, _ = agent.wm.loss(data)
@@ -155,18 +156,19 @@ def test_prior_reward_is_the_extrinsic_head_only(agent):
     agent = copy.deepcopy(agent)
     data = batch(agent)
     obs = {"rgb": data["rgb"][:, 0], "affordance": data["affordance"][:, 0], "is_first": data["is_first"][:, 0],
-           "wm_cond": data["wm_cond"][:, 0], "ac_cond": data["ac_cond"][:, 0]}
+           "action": np.zeros(B, np.int64), "reward": np.zeros(B, np.float32),
+           MAPS_KEY: data["affordance"][:, 0, ..., 0] / 255.0}
     torch.manual_seed(0)
     with torch.no_grad():                            # heads are zero-initialised: make both predict
         for name in ("reward", "intrinsic"):
             for p in agent.wm.heads[name].parameters():
                 p.add_(0.5 * torch.randn_like(p))
     torch.manual_seed(1)                             # the same latent samples in both calls
-    _, _, before = agent.policy(obs, None, mode="mode")
+    _, _, before = agent.policy(obs, agent.start(B, agent.conditioner.fork(B)), mode="mode")
     with torch.no_grad():
         for p in agent.wm.heads["intrinsic"].parameters():
             p.add_(1.0)
     torch.manual_seed(1)
-    _, _, after = agent.policy(obs, None, mode="mode")
+    _, _, after = agent.policy(obs, agent.start(B, agent.conditioner.fork(B)), mode="mode")
     assert np.abs(before["prior_reward"]).max() > 1e-3
     np.testing.assert_allclose(after["prior_reward"], before["prior_reward"], rtol=1e-6)

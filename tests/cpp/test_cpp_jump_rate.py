@@ -14,10 +14,12 @@ import pytest
 
 import cpp_mujoco  # noqa: F401  (registers the tasks)
 from cpp_mujoco.affordance.predictor import AffordancePredictor
+from cpp_mujoco.cpp.acting import Cognition
 from cpp_mujoco.cpp.observer import CognitionObserver
 from cpp_mujoco.envs.oracles import POLICIES
 from cpp_mujoco.ls_imagine.observer import AffordanceObserver
 from cpp_mujoco.training.config import resolve
+from cognition_configs import collect_step
 
 TASK = "HarvestSand-v0"
 SEEDS, MAX_STEPS = range(20000, 20005), 250   # benchmarks/jump_stats.py's oracle rows
@@ -70,7 +72,8 @@ def predictor(one_torch_thread):
 
 def labels_per_1000(observer, episodes, cognition: bool) -> float:
     """Jump labels per 1,000 steps of ``observer`` on ``episodes``, stepped as the training loop does;
-    a CPP observer gets a stand-in policy (random embedding, the frame as its prior prediction)."""
+    a CPP observer's cognition gets a stand-in for the networks (random embedding, the frame as its
+    prior prediction)."""
     rng = np.random.default_rng(0)
     replay = type("Replay", (), {"set": lambda *args: None})()
     jumps = steps = 0
@@ -78,10 +81,8 @@ def labels_per_1000(observer, episodes, cognition: bool) -> float:
         for t, (rgb, r, a) in enumerate(ep):
             step = {"rgb": rgb[None], "is_first": np.array([t == 0]), "is_terminal": np.array([False]),
                     "action": np.array([a]), "reward": np.array([r], np.float32)}
-            out = observer.on_step(step, {})
-            if cognition:
-                info = {"embed": rng.normal(size=(1, 8)), "prior_reward": np.zeros(1), "prior_recon": {"rgb": rgb[None]}}
-                observer.on_added(np.array([steps]), step, info, replay)
+            info = {"embed": rng.normal(size=(1, 8)), "prior_reward": np.zeros(1), "prior_recon": {"rgb": rgb[None]}}
+            out = collect_step(observer, observer.cognition if cognition else None, step, info, steps, replay)
             jumps += int(out["jump"][0])
             steps += 1
     return 1000.0 * jumps / steps
@@ -90,7 +91,7 @@ def labels_per_1000(observer, episodes, cognition: bool) -> float:
 def cpp_observer(predictor, **settings):
     cfg = resolve({"run.agent": "cpp", "env.task": f"cpp_mujoco/{TASK}", **settings}, ["debug"]).cpp
     aff = AffordanceObserver(TASK, 1, (64, 64, 3), predictor=predictor, gate_spread=cfg.regulator.jump_gate_spread)
-    return CognitionObserver(aff, 1, 8, 12, cfg)
+    return CognitionObserver(aff, Cognition(cfg, 1, 8, 12))
 
 
 def test_cpp_labels_sand_at_ls_imagines_rate(episodes, predictor):

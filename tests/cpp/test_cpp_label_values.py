@@ -1,17 +1,18 @@
-"""Hand-computed jump-label and cognition-observer values that the other tests leave open: the
-zoomed-score gate at equality, past-the-end pushes with a CPP decision, which θ the observer's
-Eq. 12 decision reads, and what the policy is handed (and committed) at an episode boundary."""
+"""Hand-computed jump-label and cognition values that the other tests leave open: the
+zoomed-score gate at equality, past-the-end pushes with a CPP decision, which θ the acting step's
+Eq. 12 decision reads (and that the labels follow it), and what the policy is handed (and
+committed) at an episode boundary."""
 
 import types
 
 import numpy as np
 import pytest
 
-from cpp_mujoco.cpp.conditioning import THETA_KEY
+from cpp_mujoco.cpp.acting import THETA_KEY, Cognition
 from cpp_mujoco.cpp.observer import CognitionObserver
 from cpp_mujoco.ls_imagine.jump_labels import JumpLabeler
 from cpp_mujoco.ls_imagine.observer import AffordanceObserver
-from cognition_configs import cognition
+from cognition_configs import cognition, collect_step
 
 SIZE = 8
 
@@ -61,7 +62,7 @@ def test_the_observer_refuses_an_affordance_observer_with_another_gate():
     assert _observer([np.zeros((SIZE, SIZE))], cfg).aff.pipe.labelers[0].gate_spread == "score"
     aff = AffordanceObserver("HarvestLog-v0", 1, (SIZE, SIZE, 3), predictor=_Maps([]))   # LS-Imagine's gate
     with pytest.raises(ValueError, match="jump_gate_spread is 'step'"):
-        CognitionObserver(aff, 1, 4, 12, cognition("cpp"))
+        CognitionObserver(aff, Cognition(cognition("cpp"), 1, 4, 12))
 
 
 def test_decision_makes_no_zoom_past_the_end():
@@ -73,7 +74,7 @@ def test_decision_makes_no_zoom_past_the_end():
     assert res.past_end and not res.zoom and not res.jump and lab.pending == []
 
 
-# ------------------------------------------------------------------ CognitionObserver
+# ------------------------------------------------------------------ Cognition + CognitionObserver
 class _Maps:
     """Predictor stub: frame t's map is maps[t]; every zoomed map is all ones (zoomed score 1)."""
 
@@ -99,18 +100,19 @@ def _observer(maps, cfg=None):
     cfg = cfg or cognition("cpp")
     aff = AffordanceObserver("HarvestLog-v0", 1, (SIZE, SIZE, 3), predictor=_Maps(maps),
                              gate_spread=cfg.regulator.jump_gate_spread)
-    return CognitionObserver(aff, 1, 4, 12, cfg)
+    return CognitionObserver(aff, Cognition(cfg, 1, 4, 12))
 
 
 def _run(obs, firsts, rewards, actions, rng):
-    outs = []
+    """Each step's record and observer fields, one env through the loop's order."""
     replay = types.SimpleNamespace(set=lambda *args: None)
+    outs = []
     for t, (first, r, a) in enumerate(zip(firsts, rewards, actions)):
         step = {"rgb": np.zeros((1, SIZE, SIZE, 3), np.uint8), "is_first": np.array([first]),
                 "action": np.array([a]), "reward": np.array([r], np.float32)}
-        outs.append(obs.on_step(step, {}))
-        obs.on_added(np.array([t]), step, {"embed": rng.normal(size=(1, 4)), "prior_reward": np.zeros(1),
-                                           "prior_recon": {"rgb": np.zeros((1, SIZE, SIZE, 3))}}, replay)
+        info = {"embed": rng.normal(size=(1, 4)), "prior_reward": np.zeros(1),
+                "prior_recon": {"rgb": np.zeros((1, SIZE, SIZE, 3))}}
+        outs.append(collect_step(obs, obs.cognition, step, info, t, replay))
     return outs
 
 
@@ -154,7 +156,7 @@ def test_episode_boundary_commits_the_last_step_and_hands_the_reset_phase():
     np.testing.assert_array_equal(first["ac_cond"][0], [1, 0, 0] + [0] * (2 * 12 + 8))
     assert first["entropy_scale"][0] == pytest.approx(0.8 / 0.5)
     # t0, t1 and the episode's last step t2 were committed (t2 at the reset step, before the reset)
-    em = obs.cog.memory[0].episodic
+    em = obs.cognition.cog.memory[0].episodic
     assert em.size == 3
     np.testing.assert_allclose(em.rewards[:3], [0.0, 9.0, 0.0])
     np.testing.assert_array_equal(em.actions[:2].argmax(1), [4, 6])

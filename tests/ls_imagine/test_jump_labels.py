@@ -177,7 +177,8 @@ def test_observer_writes_reached_labels_and_masks_expired_ones():
     for t in range(len(scores)):
         step = {"rgb": np.full((1, 8, 8, 3), 128, np.uint8), "is_first": np.array([t == 0]),
                 "reward": np.zeros(1, np.float32)}
-        stored.append(obs.on_step(step, {}, decisions=np.array([t in (2, 5)])))
+        step.update(obs.on_step(step, {}))
+        stored.append(obs.on_policy(step, None, decisions=np.array([t in (2, 5)])))
         obs.on_added(np.array([t]), step, None, replay)
     assert [int(f["jump"][0]) for f in stored] == [0, 0, 1, 0, 0, 1, 0, 0, 0, 0]
     np.testing.assert_array_equal(replay.data["long_mask"], [0, 0, 1, 0, 0, 0, 0, 0, 0, 0])

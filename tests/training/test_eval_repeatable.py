@@ -48,7 +48,7 @@ def play(agent_name: str, parallel: int, mode: str = "mode", full_memory: bool =
     obs_space, act_space = space_of(cfg)
     built = agent_registry.build(cfg, obs_space, act_space)
     if full_memory:
-        mem = next(o.cog for o in built.observers if hasattr(o, "cog")).memory[0].episodic
+        mem = built.agent.conditioner.cog.memory[0].episodic
         rng = np.random.default_rng(0)
         feats = rng.normal(size=(mem.capacity, mem.feature_dim)).astype(np.float32)
         for i, f in enumerate(feats / np.linalg.norm(feats, axis=1, keepdims=True)):

@@ -320,7 +320,8 @@ def test_ls_imagine_and_cpp_sections_are_run_config():
     built = build(r, obs_space, gym.spaces.Discrete(12))
     assert built.agent.parts.imagination.ls.jump_threshold == 0.6
     observer = built.observers[0]
-    assert observer.cog.phase[0].cfg.tau_explore == 0.3 and observer.cog.memory[0].cfg.retrieve_k == 3
+    cognition = built.agent.conditioner.cog
+    assert cognition.phase[0].cfg.tau_explore == 0.3 and cognition.memory[0].cfg.retrieve_k == 3
     assert observer.aff.pipe.labelers[0].zoomed_std == 1.5 and observer.aff.pipe.labelers[0].max_steps == 64
     # Defaults: the UMPR rescaling of the run's affordance net, LS-Imagine's gate and cap.
     from cpp_mujoco.affordance.predictor import SCORE_RANGE

@@ -46,7 +46,8 @@ def test_cpp_run(tmp_path, agent, flags):
     for k in ("phase", "theta", "entropy_scale", "cpp_jump", "uncertainty"):
         assert np.isfinite(d[k][:n]).all(), k
     assert np.array_equal(d["phase"][:n], wm_cond.argmax(1))
-    cog = state["observers"][0]["cognition"]
+    assert "cognition" not in state["observers"][0]   # the agent's, not an observer's
+    cog = state["agent"]["conditioner"]["cognition"]
     if agent == "cpp_no_pacc":
         assert (wm_cond.argmax(1) == 1).all()           # fixed approach phase
     if agent == "cpp_no_dmis":
@@ -65,70 +66,62 @@ def test_cpp_run(tmp_path, agent, flags):
 
 
 def _round_trip(state, logdir):
-    """A fresh observer loading the checkpoint's observer state has exactly the same cognitive
-    state (episodic memory contents, τ, phases, regulators)."""
-    from cpp_mujoco.affordance.predictor import AffordancePredictor
-    from cpp_mujoco.cpp.observer import CognitionObserver
-    from cpp_mujoco.ls_imagine.observer import AffordanceObserver
+    """A fresh cognition loading the checkpoint's agent conditioner state has exactly the same
+    cognitive state (episodic memory contents, τ, phases, regulators)."""
+    from cpp_mujoco.cpp.acting import Cognition
 
-    saved = state["observers"][0]
-    cfg = json.loads((logdir / "config.json").read_text())
+    saved = state["agent"]["conditioner"]
     cog = saved["cognition"]
-    aff = AffordanceObserver(cfg["env"]["task"], cog["num_envs"], (64, 64, 3), predictor=AffordancePredictor.load(),
-                             gate_spread="step")
-    obs = CognitionObserver(aff, cog["num_envs"], cog["feature_dim"], cog["action_dim"],
-                            cognition("cpp"))
-    fresh = obs.state_dict()
+    mine = Cognition(cognition("cpp"), cog["num_envs"], cog["feature_dim"], cog["action_dim"])
     with pytest.raises(AssertionError):
-        assert_nested_equal(saved["cognition"], fresh["cognition"])   # the trained state differs from a new one
-    obs.load_state_dict(saved)
-    assert_nested_equal(saved["cognition"], obs.state_dict()["cognition"])
-    assert_nested_equal(saved["last"], obs.state_dict()["last"])
-    assert obs.cog.memory[0].episodic.size == cog["episodic"]["size"] > 0
-    assert obs.cog.memory[0].episodic.tau == cog["episodic"]["tau"]
-    assert [p.phase for p in obs.cog.phase] == [int(e["phase"]["phase"]) if "phase" in e["phase"] else p.phase
-                                                for e, p in zip(cog["envs"], obs.cog.phase)]
+        assert_nested_equal(saved["cognition"], mine.state_dict()["cognition"])   # the trained state differs from a new one
+    mine.load_state_dict(saved)
+    assert_nested_equal(saved["cognition"], mine.state_dict()["cognition"])
+    assert_nested_equal(saved["last"], mine.state_dict()["last"])
+    assert mine.cog.memory[0].episodic.size == cog["episodic"]["size"] > 0
+    assert mine.cog.memory[0].episodic.tau == cog["episodic"]["tau"]
+    assert [p.phase for p in mine.cog.phase] == [int(e["phase"]["phase"]) if "phase" in e["phase"] else p.phase
+                                                 for e, p in zip(cog["envs"], mine.cog.phase)]
 
 
 def test_evaluation_runs_its_own_cognition_stack():
-    """Eval episodes get φ_t / c_t from a cognition stack of their own (started from a copy of the
-    run's memory), as in training; the run's observer state is left exactly as it was."""
+    """Eval episodes get φ_t / c_t from a cognition stack of their own (a fork of the run's, started
+    from its memory), as in training; the run's cognitive state is left exactly as it was."""
     import pickle
-    import types
 
-    from cpp_mujoco.affordance.predictor import AffordancePredictor
-    from cpp_mujoco.cpp.observer import CognitionObserver
-    from cpp_mujoco.ls_imagine.observer import AffordanceObserver
+    from cpp_mujoco.cpp.acting import Cognition
+    from cpp_mujoco.ls_imagine.observer import MAPS_KEY
 
     rng = np.random.default_rng(0)
     n, dim, size = 2, 32, 64
-    aff = AffordanceObserver("HarvestLog-v0", 1, (size, size, 3), predictor=AffordancePredictor.load(), gate_spread="step")
-    obs = CognitionObserver(aff, 1, dim, 12, cognition("cpp"))
-    for i in range(40):   # fill the run's episodic memory through the training path (1 env)
-        step = {"rgb": rng.integers(0, 256, (1, size, size, 3), dtype=np.uint8), "is_first": np.array([i == 0]),
-                "action": rng.integers(0, 12, 1), "reward": np.zeros(1, np.float32)}
-        obs.on_step(step, {})
-        obs.on_added(np.array([i]), step, {"embed": rng.normal(size=(1, dim)) + 1.0, "prior_reward": np.zeros(1),
-                                           "prior_recon": {"rgb": rng.random((1, size, size, 3))}},
-                      types.SimpleNamespace(set=lambda *args: None))   # resolved jump labels go nowhere
-    assert obs.cog.memory[0].episodic.size > 0
-    before = pickle.dumps(obs.state_dict())
 
-    ev = obs.evaluator(n)
-    assert ev.needs_prediction and ev.policy_keys == obs.policy_keys
+    def step(envs: int, first: bool) -> dict:
+        return {"rgb": rng.integers(0, 256, (envs, size, size, 3), dtype=np.uint8), "is_first": np.array([first] * envs),
+                "action": rng.integers(0, 12, envs), "reward": np.zeros(envs, np.float32),
+                MAPS_KEY: rng.random((envs, size, size)).astype(np.float32)}
+
+    def act(cog: Cognition, obs: dict) -> dict:
+        record = cog.begin(obs)
+        envs = len(obs["is_first"])
+        cog.end(obs, {"embed": rng.normal(size=(envs, dim)) + 1.0, "prior_reward": np.zeros(envs),
+                      "prior_recon": {"rgb": rng.random((envs, size, size, 3))}, "record": record})
+        return record
+
+    run = Cognition(cognition("cpp"), 1, dim, 12)
+    for i in range(40):   # fill the run's episodic memory through the acting step (1 env)
+        act(run, step(1, i == 0))
+    assert run.cog.memory[0].episodic.size > 0
+    before = pickle.dumps(run.state_dict())
+
+    ev = run.fork(n)
     conds = []
     for t in range(30):
-        step = {"rgb": rng.integers(0, 256, (n, size, size, 3), dtype=np.uint8), "is_first": np.array([t == 0] * n),
-                "action": rng.integers(0, 12, n), "reward": np.zeros(n, np.float32)}
-        out = ev.on_step(step, {})
-        assert out["affordance"].shape == (n, size, size, 1) and out["wm_cond"].shape == (n, 3)
-        assert np.array_equal(out["ac_cond"][:, :3], out["wm_cond"])
-        conds.append(out["ac_cond"])
-        ev.on_policy(step, {"embed": rng.normal(size=(n, dim)) + 1.0, "prior_reward": np.zeros(n),
-                            "prior_recon": {"rgb": rng.random((n, size, size, 3))}})
+        record = act(ev, step(n, t == 0))
+        assert record["wm_cond"].shape == (n, 3) and np.array_equal(record["ac_cond"][:, :3], record["wm_cond"])
+        conds.append(record["ac_cond"])
     assert (conds[0][:, 3:] == 0).all()              # an episode's first step: c = 0
     assert np.abs(conds[-1][:, 3:]).sum() > 0         # then the memory context of the eval stack
-    assert pickle.dumps(obs.state_dict()) == before   # the run's cognitive state is untouched
+    assert pickle.dumps(run.state_dict()) == before   # the run's cognitive state is untouched
 
 
 class _ConstantMaps:
@@ -146,11 +139,13 @@ class _ConstantMaps:
         return np.zeros((len(rgb), *rgb.shape[1:3]), np.float32)
 
 
-def test_observer_writes_each_step_with_its_own_action_and_cognitive_reward():
+def test_each_step_is_written_with_its_own_action_and_cognitive_reward():
     """Eq. 7 through the training path: step t is committed at step t+1 with a_t (the action stored
     with step t+1, which led there) and r^c_t = r_t + s_t of step t; UMPR's rescaled reward is its own."""
     import types
 
+    from cognition_configs import collect_step
+    from cpp_mujoco.cpp.acting import Cognition
     from cpp_mujoco.cpp.observer import CognitionObserver
     from cpp_mujoco.ls_imagine.observer import AffordanceObserver
 
@@ -161,18 +156,16 @@ def test_observer_writes_each_step_with_its_own_action_and_cognitive_reward():
     cfg.memory.tau_0, cfg.memory.tau_beta = -1.0, 1.0        # store every step in the episodic memory
     cfg.regulator.score_range = (0.0, 0.1)
     aff = AffordanceObserver("HarvestLog-v0", 1, (8, 8, 3), predictor=_ConstantMaps(scores), gate_spread="step")
-    obs = CognitionObserver(aff, 1, 4, 12, cfg)
+    obs = CognitionObserver(aff, Cognition(cfg, 1, 4, 12))
     rng = np.random.default_rng(0)
     for t in range(len(scores)):
         step = {"rgb": np.zeros((1, 8, 8, 3), np.uint8), "is_first": np.array([t == 0]),
                 "action": np.array([0 if t == 0 else taken[t - 1]]), "reward": np.array([rewards[t]], np.float32)}
-        obs.on_step(step, {})
-        obs.on_added(np.array([t]), step, {"embed": rng.normal(size=(1, 4)), "prior_reward": np.zeros(1),
-                                           "prior_recon": {"rgb": np.zeros((1, 8, 8, 3))}},
-                     types.SimpleNamespace(set=lambda *args: None))
+        info = {"embed": rng.normal(size=(1, 4)), "prior_reward": np.zeros(1), "prior_recon": {"rgb": np.zeros((1, 8, 8, 3))}}
+        collect_step(obs, obs.cognition, step, info, t, types.SimpleNamespace(set=lambda *args: None))
         if t == 2:   # UMPR saw its own r^c: r + clip(s / 0.1, 0, 1) = 1 + 0.1
-            assert obs.cog.regulator[0]._rewards[-1] == pytest.approx(1.1)
-    mem = obs.cog.memory[0]
+            assert obs.cognition.cog.regulator[0]._rewards[-1] == pytest.approx(1.1)
+    mem = obs.cognition.cog.memory[0]
     n = len(taken)                            # step 4 is observed, its a_4 not yet known
     want_rc = np.array(rewards[:n]) + np.array(scores[:n])
     np.testing.assert_array_equal(mem.working.actions[:n].argmax(1), taken)

@@ -62,7 +62,7 @@ def test_ls_imagine_run(tmp_path):
     # Intrinsic reward: non-negative, 0 on an episode's first step; the zoomed frame's only on zoomed rows.
     assert (d["intrinsic"] >= 0).all() and (d["intrinsic"][d["is_first"]] == 0).all()
     assert (d["zoom_intrinsic"] >= 0).all() and (d["zoom_intrinsic"][zoomed == 0] == 0).all()
-    assert state["observers"][0]["labelers"][0]["index"] == STEPS + 1  # the final, unstored push too
+    assert state["observers"][0]["labelers"][0]["index"] == STEPS  # one push per stored step, after its policy step
 
 
 def test_dreamerv3_with_the_intrinsic_recipe(tmp_path):

@@ -59,6 +59,7 @@ def collect(obs: AffordanceObserver, capacity: int = 1000) -> Replay:
                 "reward": np.array([float(t % 13 == 12)], np.float32), "action": np.zeros(1, np.int64),
                 "is_terminal": np.zeros(1, bool)}
         step.update(obs.on_step(step, {}))
+        step.update(obs.on_policy(step, None))
         obs.on_added(replay.add(step), step, None, replay)
     return replay
 
