@@ -143,3 +143,30 @@ def test_checkpoint_policy_viewer(runs):
         assert v.seed == 3
     finally:
         v.close()
+
+
+def test_a_cpp_checkpoint_policy_shows_its_cognition():
+    """The viewer's checkpoint policy acts through a fork of the agent's cognition and shows the
+    acting step's φ, U_t, θ_t and j_t in the agent panels; the run's cognition is left alone."""
+    from cpp_mujoco import agents
+    from cpp_mujoco.training.config import resolve
+    from cpp_mujoco.training.envs import make_task_env
+
+    cfg = resolve({"run.agent": "cpp", "env.max_episode_steps": 20, "run.logdir": "unused"}, ["debug"])
+    env = make_task_env(cfg)
+    built = agents.build(cfg, env.observation_space, env.action_space)
+    run = built.agent.conditioner
+    policy = live.CheckpointPolicy(built, reconstruct=False)
+    assert policy.state.conditioner is not run
+    try:
+        obs, info = env.reset(seed=0)
+        for _ in range(3):
+            obs, _, _, _, info = env.step(policy(obs, info))
+        probe = policy.probe()
+        assert probe["phase"] in (0, 1, 2) and np.isfinite(probe["U"]) and 0.0 < probe["theta"] < 1.0
+        assert isinstance(bool(probe["jump"]), bool)
+        assert policy.state.conditioner.observed and not run.observed   # the fork observed, the run did not
+        policy.reset()
+        assert policy.state.conditioner is not run and not policy.state.conditioner.observed
+    finally:
+        env.close()
