@@ -67,7 +67,7 @@ PIECES = {
     "env": ("cpp_mujoco.envs.forage_env:ForageEnv.step",),
     "env reset": ("cpp_mujoco.envs.forage_env:ForageEnv.reset",),
     "policy": ("cpp_mujoco.agent.agent:Agent.policy",),
-    "policy/prior decode": ("cpp_mujoco.agent.agent:Agent._decode_feat",),
+    "policy/prior decode": ("cpp_mujoco.agent.agent:Agent.decode",),
     "U-Net maps": ("cpp_mujoco.ls_imagine.observer:AffordanceEval.maps",),
     "cognition commit": ("cpp_mujoco.cpp.stack:CognitionBatch.commit", "cpp_mujoco.cpp.stack:CognitionBatch.reset"),
     "cognition observe": ("cpp_mujoco.cpp.acting:Cognition.end",),

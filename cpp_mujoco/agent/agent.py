@@ -293,7 +293,7 @@ class Agent:
         if not self.actions.continuous:
             info["action_probs"] = dist.probs.cpu().numpy()
         if predict:
-            info["prior_recon"] = self._decode_feat(prior.feat(), wm_cond)
+            info["prior_recon"] = self.decode(prior, wm_cond)
             reward = self.wm.head_dist("reward", self.wm.head_input("reward", prior.feat(), wm_cond))
             info["prior_reward"] = reward.mean.cpu().numpy()
         if conditioner is not None:
@@ -308,19 +308,16 @@ class Agent:
         return action.clamp(-1.0, 1.0) if self.actions.continuous else action.argmax(-1)
 
     # -- inspection ---------------------------------------------------------------------------
-    def _decode_feat(self, feat: Tensor, wm_cond: Tensor | None) -> dict[str, np.ndarray]:
+    @torch.no_grad()
+    def decode(self, latent: Latent, wm_cond: Tensor | None = None) -> dict[str, np.ndarray]:
+        """Decoded observations of latents (*L, ...): images (*L, H, W, C) in [0, 1], vectors (*L, D)."""
         out = {}
-        for k, d in self.wm.decode(feat, wm_cond).items():
+        for k, d in self.wm.decode(latent.feat(), wm_cond).items():
             x = d.mean
             if k in self.wm.image_keys:
                 x = (x + 0.5).clamp(0, 1).movedim(-3, -1)
             out[k] = x.cpu().numpy()
         return out
-
-    @torch.no_grad()
-    def decode(self, latent: Latent, wm_cond: Tensor | None = None) -> dict[str, np.ndarray]:
-        """Decoded observations of latents (*L, ...): images (*L, H, W, C) in [0, 1], vectors (*L, D)."""
-        return self._decode_feat(latent.feat(), wm_cond)
 
     @torch.no_grad()
     def imagine(self, start: PolicyState | Latent, horizon: int, mode: Literal["sample", "mode"] = "sample",
