@@ -146,8 +146,8 @@ ConditionerFactory = Callable[[int], Conditioner]
 @dataclasses.dataclass(frozen=True)
 class Parts:
     """What an agent is made of besides its core config: how its networks are built, how it
-    imagines, the conditioner its acting step runs through (`cpp_mujoco.agent.conditioner`), and the identity its
-    checkpoints carry. DreamerV3 is the default; LS-Imagine and CPP are built from
+    imagines, the conditioner its acting step runs through (`cpp_mujoco.agent.conditioner`), and
+    the identity its checkpoints carry. DreamerV3 is the default; LS-Imagine and CPP are built from
     parts of their own (`cpp_mujoco.ls_imagine.parts`), not from subclasses of `Agent`."""
 
     networks: NetworkBuilder = build_networks
