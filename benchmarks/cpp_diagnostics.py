@@ -114,7 +114,6 @@ def rollout(task: str, cond: str, episodes: int, max_steps: int, seed0: int, age
             t2 = time.perf_counter()
             out = cog.observe(np.asarray(ainfo["embed"]), np.array([reward]), score,
                               np.asarray(ainfo["prior_reward"]), eps_o, m)
-            t3 = time.perf_counter()
             cog.commit(np.array([int(action)], np.int64))
             t4 = time.perf_counter()
             cost_pol.append(t1 - t0)
@@ -282,7 +281,7 @@ def explain(S: dict) -> str:
 def report_md(rep: dict) -> str:
     S, C = rep["summary"], rep["cost"]
     a = rep["args"]
-    L = [f"# CPP cognition diagnostics (issue 6, must-show 3 and 4)", "", "```", rep["command"], "```", "",
+    L = ["# CPP cognition diagnostics (issue 6, must-show 3 and 4)", "", "```", rep["command"], "```", "",
          f"Oracle policy rollouts, {a['episodes']} seeded episodes per task (seeds {a['seed']}..{a['seed'] + a['episodes'] - 1}), "
          f"at most {a['max_steps']} steps. One `CognitionBatch(CognitionConfig(), num_envs=1)` per "
          "task and condition, memory carried across that condition's episodes, stepped by hand beside the agent's "
@@ -294,7 +293,7 @@ def report_md(rep: dict) -> str:
     L += ["## Phase agreement (PACC φ_t vs info['phase_gt'])", "",
           "| task | condition | steps | agreement | best constant (majority) | PACC explore/approach/complete | gt explore/approach/complete | stagnant steps |",
           "|---|---|---|---|---|---|---|---|"]
-    f3 = lambda v: "/".join(f"{x:.2f}" for x in v)  # noqa: E731
+    f3 = lambda v: "/".join("-" if x is None else f"{x:.2f}" for x in v)  # noqa: E731  (None: a phase never seen)
     for t in S:
         for c, d in S[t].items():
             L.append(f"| {t} | {c} | {d['steps']} | **{d['agreement']:.3f}** | {d['best_constant_rate']:.3f} "
