@@ -47,6 +47,8 @@ def test_cpp_run(tmp_path, agent, flags):
         assert np.isfinite(d[k][:n]).all(), k
     assert np.array_equal(d["phase"][:n], wm_cond.argmax(1))
     assert "cognition" not in state["observers"][0]   # the agent's, not an observer's
+    # The loop settles each step as it arrives: a checkpoint leaves no observed step uncommitted.
+    assert not state["agent"]["conditioner"]["observed"]
     cog = state["agent"]["conditioner"]["cognition"]
     if agent == "cpp_no_pacc":
         assert (wm_cond.argmax(1) == 1).all()           # fixed approach phase
@@ -63,6 +65,12 @@ def test_cpp_run(tmp_path, agent, flags):
         assert state["observers"][0]["affordance"]["intrinsic"]["kind"] == "potential"
     elif agent == "cpp":
         _round_trip(state, logdir)
+        # Resumed, the run goes on from the checkpoint's memories (new episodes for every env).
+        more = cli(train_args(logdir, steps=STEPS + 40, extra=extra), timeout=200)
+        assert more.returncode == 0, more.stdout + more.stderr
+        _, resumed, _ = ckpt.load(ckpt.latest(logdir / "checkpoints"))
+        assert resumed["counters"]["env_steps"] == STEPS + 40
+        assert resumed["agent"]["conditioner"]["cognition"]["episodic"]["size"] >= cog["episodic"]["size"]
 
 
 def _round_trip(state, logdir):
