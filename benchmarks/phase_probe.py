@@ -147,7 +147,7 @@ def main(argv: list[str] | None = None) -> None:
     conditions = []
     for seeds, mode, phase in itertools.product(args.seeds, args.modes, args.phases):
         probe = PhaseProbe(cognition, None if phase == "own" else phase_index(phase))
-        agent.conditioner, agent.inputs = probe, probe.inputs   # evaluation forks it and hands it "active"
+        agent.conditioner = probe   # evaluation forks it; its inputs hand it "active"
         torch.manual_seed(0)
         results = run_episodes(agent, lambda: make_task_env(cfg), seed_lists[seeds], args.parallel, mode,
                                built.observers)

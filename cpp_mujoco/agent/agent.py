@@ -189,8 +189,6 @@ class Agent:
         make = self.parts.conditioner
         # The run's conditioner; evaluation forks it (`start`).
         self.conditioner = None if make is None else make(self.wm.encoder.out_dim)
-        self.inputs = () if make is None else tuple(self.conditioner.inputs)
-        self.fields = {} if make is None else dict(self.conditioner.fields)
         if config.compile:
             self._compile()
 
@@ -224,6 +222,16 @@ class Agent:
         return PolicyState(latent, torch.zeros(batch, self.wm.rssm.action_dim, device=self.device))
 
     # -- acting -------------------------------------------------------------------------------
+    @property
+    def inputs(self) -> tuple[str, ...]:
+        """Step keys the acting step reads beyond the observation keys (the conditioner's)."""
+        return () if self.conditioner is None else tuple(self.conditioner.inputs)
+
+    @property
+    def fields(self) -> dict[str, tuple[tuple[int, ...], Any]]:
+        """What the acting step records with every step (the conditioner's replay fields)."""
+        return {} if self.conditioner is None else dict(self.conditioner.fields)
+
     def start(self, batch: int, conditioner: Conditioner | None = None) -> PolicyState:
         """The policy state before a batch's first step: with `conditioner` (a fork of the run's:
         evaluation, the viewer), or the run's own (`self.conditioner`, the training envs')."""

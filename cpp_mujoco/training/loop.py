@@ -302,7 +302,8 @@ class Trainer:
         for o in self.observers:
             step.update(o.on_step(step, info))
         state, agent_info = None, None
-        self.agent.settle(self.policy_obs(step), state)
+        obs = self.policy_obs(step)
+        self.agent.settle(obs, state)
         hook = self.hook
         if hook is not None:
             hook.on_step(self, step, info, None)
@@ -314,9 +315,9 @@ class Trainer:
         while c["env_steps"] < cfg.run.steps:
             # Act on the current step, then store it (the stored action is the one that led here).
             if c["env_steps"] < cfg.run.prefill:
-                action, state, agent_info = self.agent.random_step(self.policy_obs(step), state, self.rng)
+                action, state, agent_info = self.agent.random_step(obs, state, self.rng)
             else:
-                action, state, agent_info = self.agent.policy(self.policy_obs(step), state)
+                action, state, agent_info = self.agent.policy(obs, state)
             step.update(agent_info.get("record", {}))
             for o in self.observers:
                 step.update(o.on_policy(step, agent_info))
@@ -327,7 +328,8 @@ class Trainer:
             step, info, episodes = self.driver.step(action)
             for o in self.observers:
                 step.update(o.on_step(step, info))
-            self.agent.settle(self.policy_obs(step), state)   # before anything reads the agent's state
+            obs = self.policy_obs(step)
+            self.agent.settle(obs, state)   # before anything reads the agent's state
             c["env_steps"] += cfg.env.num_envs
             c["iteration"] += 1
             if hook is not None:
